@@ -1,0 +1,108 @@
+"""
+Training throughput (env steps per second) of sb3_lex's agents against SB3's DQN, measured in the same run.
+
+All agents train on Ant-v4 with the same network ([512, 128]), batch 128, train_freq 4, one torch thread.
+SB3's DQN acts on a ``Discrete(D * N)`` proxy of the binned action space, so that its network has the same
+output size and does the same work per step. Runs are interleaved (A B A B ...) so that drifts of the machine
+hit every agent alike; the figure reported is the median over repeats.
+
+    python benchmarks/throughput.py --steps 20000 --repeats 3
+"""
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import DQN
+
+from sb3_lex import BinnedDQN
+from sb3_lex.common.wrappers import MultiDiscreteToBox
+
+ENV_ID = "Ant-v4"
+
+
+class FlatBinProxy(gym.ActionWrapper):
+    """``Discrete(D * N)``: index ``d * N + i`` sets dimension d to bin i and the others to the middle bin."""
+
+    def __init__(self, env: gym.Env, n_bins: int) -> None:
+        super().__init__(env)
+        self.bins = MultiDiscreteToBox(env, n_bins)
+        self.n_dims = self.bins.action_space.shape[0]
+        self.n_bins = n_bins
+        self.action_space = spaces.Discrete(self.n_dims * n_bins)
+
+    def action(self, action: int) -> np.ndarray:
+        indices = np.full(self.n_dims, self.n_bins // 2)
+        indices[int(action) // self.n_bins] = int(action) % self.n_bins
+        return self.bins.action(indices)
+
+
+def common_kwargs(args: argparse.Namespace) -> dict:
+    return dict(
+        policy_kwargs=dict(net_arch=[512, 128]),
+        batch_size=128,
+        train_freq=4,
+        learning_starts=args.learning_starts,
+        buffer_size=100_000,
+        seed=0,
+        device="cpu",
+    )
+
+
+def agents(args: argparse.Namespace) -> dict[str, Callable]:
+    kwargs = common_kwargs(args)
+    made = {
+        "SB3 DQN": lambda: DQN("MlpPolicy", FlatBinProxy(gym.make(ENV_ID), args.n_bins), **kwargs),
+        "BinnedDQN": lambda: BinnedDQN("MlpPolicy", ENV_ID, n_bins=args.n_bins, **kwargs),
+    }
+    try:
+        from sb3_lex import LexDQN, MultiObjectiveReward
+
+        made["LexDQN (K=3)"] = lambda: LexDQN(
+            "MlpPolicy", MultiObjectiveReward(gym.make(ENV_ID), "[5FWD,HLT,CST]"), n_bins=args.n_bins, **kwargs
+        )
+    except ImportError:
+        pass
+    return made
+
+
+def steps_per_second(make_model: Callable, steps: int, learning_starts: int) -> float:
+    model = make_model()
+    # Warm up: fill the buffer past learning_starts (and let torch allocate) before timing
+    model.learn(learning_starts + 1000)
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=20_000, help="timed env steps per run")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--n-bins", type=int, default=11)
+    parser.add_argument("--learning-starts", type=int, default=1000)
+    args = parser.parse_args()
+    th.set_num_threads(1)
+
+    made = agents(args)
+    results: dict[str, list[float]] = {name: [] for name in made}
+    for repeat in range(args.repeats):
+        for name, make_model in made.items():
+            results[name].append(steps_per_second(make_model, args.steps, args.learning_starts))
+            print(f"repeat {repeat + 1}/{args.repeats} {name:>14}: {results[name][-1]:7.1f} steps/s", flush=True)
+
+    baseline = statistics.median(results["SB3 DQN"])
+    print(f"\n| agent | env steps/s (median of {args.repeats}) | ms / step | ratio vs SB3 DQN |")
+    print("|---|---|---|---|")
+    for name, values in results.items():
+        median = statistics.median(values)
+        print(f"| {name} | {median:.0f} | {1000 / median:.3f} | {median / baseline:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

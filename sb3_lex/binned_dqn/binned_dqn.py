@@ -1,0 +1,375 @@
+import warnings
+from typing import Any, ClassVar, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
+from stable_baselines3.common.utils import LinearSchedule, get_parameters_by_name, polyak_update
+from stable_baselines3.common.vec_env import VecEnv
+from torch.nn import functional as F
+
+from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, BinnedQNetwork, CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_lex.common.wrappers import MultiDiscreteToBox
+
+SelfBinnedDQN = TypeVar("SelfBinnedDQN", bound="BinnedDQN")
+
+DEFAULT_N_BINS = 11
+EXPLORATION_SCHEDULES = ("linear", "episodic")
+DIM_COMBINATIONS = ("mean", "independent")
+
+
+def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def wrap_box_env(env: GymEnv | str | None, n_bins: int | None) -> GymEnv | None:
+    """
+    Wrap an env with a ``Box`` action space in :class:`MultiDiscreteToBox`.
+
+    :param env: env id, ``gym.Env`` or ``VecEnv`` (a ``VecEnv`` must already speak bins)
+    :param n_bins: bins per action dimension for a Box env (None: ``DEFAULT_N_BINS``);
+        giving it for an env that is not Box is an error
+    :return: the env, wrapped where needed
+    """
+    if env is None:
+        return None
+    if isinstance(env, str):
+        env = gym.make(env)
+    is_box = isinstance(env.action_space, spaces.Box)
+    if n_bins is not None and not is_box:
+        raise ValueError(f"n_bins={n_bins} applies to Box action spaces only; this env's action space is {env.action_space}")
+    if not is_box:
+        return env
+    if isinstance(env, VecEnv):
+        raise TypeError(
+            "A VecEnv with a Box action space must be binned per env, e.g. "
+            "make_vec_env(env_id, n_envs, wrapper_class=MultiDiscreteToBox, wrapper_kwargs=dict(n_bins=11))"
+        )
+    return MultiDiscreteToBox(env, DEFAULT_N_BINS if n_bins is None else n_bins)
+
+
+class BinnedDQN(OffPolicyAlgorithm):
+    """
+    Deep Q-Network for multi-dimensional (binned) actions, with a Double DQN target.
+
+    Each action dimension is cut into bins; the Q-network outputs one value per (dimension, bin) and the greedy
+    action takes the argmax of each dimension. A Box env (an id or a ``gym.Env``) is wrapped in
+    :class:`~sb3_lex.MultiDiscreteToBox` with ``n_bins`` bins per dimension; ``Discrete`` and ``MultiDiscrete``
+    envs are used as they are. The constructor follows SB3's ``DQN``; the additions are:
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param n_bins: Bins per action dimension when ``env`` has a Box action space (default 11)
+    :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1), 1 for a hard copy
+    :param gamma: the discount factor
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer
+    :param n_steps: When n_step > 1, uses n-step returns (with SB3's NStepReplayBuffer)
+    :param target_update_interval: update the target network every ``target_update_interval`` environment steps,
+        or ``"episode"``: at the end of every episode (the original recipe)
+    :param exploration_schedule: ``"linear"``: epsilon goes from ``exploration_initial_eps`` to
+        ``exploration_final_eps`` over ``exploration_fraction`` of training (SB3's DQN);
+        ``"episodic"``: epsilon starts at ``exploration_initial_eps`` and is multiplied by ``exploration_decay`` at the
+        end of each episode after ``exploration_warmup_episodes``, never below ``exploration_final_eps``
+        (the original recipe: 0.9, x0.99, floor 0)
+    :param exploration_fraction: fraction of training over which the linear schedule decays
+    :param exploration_initial_eps: initial value of random action probability
+    :param exploration_final_eps: final value (linear) or floor (episodic) of random action probability
+    :param exploration_decay: multiplicative decay per episode of the episodic schedule
+    :param exploration_warmup_episodes: episodes before the episodic decay starts
+    :param dim_combination: how the per-dimension values form the TD error: ``"mean"`` (BDQ / DecQN:
+        ``Q(s, a) = mean_d Q_d(s, a_d)``, one target per transition) or ``"independent"`` (one TD target per dimension)
+    :param max_grad_norm: The maximum value for the gradient clipping
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments passed to the policy on creation (``net_arch``, ``activation_fn``,
+        ``bias``, ...)
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    q_net: BinnedQNetwork
+    q_net_target: BinnedQNetwork
+    policy: BinnedDQNPolicy
+    replay_buffer: ReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[BinnedDQNPolicy],
+        env: GymEnv | str,
+        n_bins: int | None = None,
+        learning_rate: float | Schedule = 1e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 32,
+        tau: float = 1.0,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        target_update_interval: int | str = 10000,
+        exploration_schedule: str = "linear",
+        exploration_fraction: float = 0.1,
+        exploration_initial_eps: float = 1.0,
+        exploration_final_eps: float = 0.05,
+        exploration_decay: float = 0.99,
+        exploration_warmup_episodes: int = 0,
+        dim_combination: str = "mean",
+        max_grad_norm: float = 10,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        _check_choice("exploration_schedule", exploration_schedule, EXPLORATION_SCHEDULES)
+        _check_choice("dim_combination", dim_combination, DIM_COMBINATIONS)
+        if target_update_interval != "episode" and not (
+            isinstance(target_update_interval, int | np.integer) and target_update_interval >= 1
+        ):
+            raise ValueError(f"target_update_interval must be an int >= 1 or 'episode', got {target_update_interval!r}")
+        if not 0.0 < exploration_decay <= 1.0:
+            raise ValueError(f"exploration_decay must lie in (0, 1], got {exploration_decay}")
+        for name, eps in (("exploration_initial_eps", exploration_initial_eps), ("exploration_final_eps", exploration_final_eps)):
+            if not 0.0 <= eps <= 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {eps}")
+
+        super().__init__(
+            policy,
+            wrap_box_env(env, n_bins),  # type: ignore[arg-type]
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=None,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            supported_action_spaces=(spaces.Discrete, spaces.MultiDiscrete),
+            support_multi_env=True,
+        )
+        self.n_bins = n_bins
+        self.target_update_interval = target_update_interval
+        self.exploration_schedule_type = exploration_schedule
+        self.exploration_initial_eps = exploration_initial_eps
+        self.exploration_final_eps = exploration_final_eps
+        self.exploration_fraction = exploration_fraction
+        self.exploration_decay = exploration_decay
+        self.exploration_warmup_episodes = exploration_warmup_episodes
+        self.dim_combination = dim_combination
+        self.max_grad_norm = max_grad_norm
+        # For updating the target network with multiple envs
+        self._n_calls = 0
+        # Episodes finished so far, counted at the step that ends them (``_episode_num`` lags by one step)
+        self._finished_episodes = 0
+        self._target_synced_episodes = 0
+        # "epsilon" for the epsilon-greedy exploration (it acts from the first step when learning_starts=0)
+        self.exploration_rate = exploration_initial_eps
+
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._create_aliases()
+        # Copy running stats, see SB3 GH issue #996
+        self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_"])
+        self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_"])
+        self.exploration_schedule = LinearSchedule(
+            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        )
+        if isinstance(self.target_update_interval, int) and self.n_envs > self.target_update_interval:
+            warnings.warn(
+                "The number of environments used is greater than the target network "
+                f"update interval ({self.n_envs} > {self.target_update_interval}), "
+                "therefore the target network will be updated after each call to env.step() "
+                f"which corresponds to {self.n_envs} steps."
+            )
+
+    def _create_aliases(self) -> None:
+        self.q_net = self.policy.q_net
+        self.q_net_target = self.policy.q_net_target
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        self._finished_episodes += int(np.count_nonzero(dones))
+
+    def _update_target(self) -> None:
+        polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
+        # Copy running stats, see SB3 GH issue #996
+        polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+    def _on_step(self) -> None:
+        """
+        Update the exploration rate and the target network if needed.
+        Called in ``collect_rollouts()`` after each step in the environment.
+        """
+        self._n_calls += 1
+        if self.target_update_interval == "episode":
+            if self._finished_episodes > self._target_synced_episodes:
+                self._target_synced_episodes = self._finished_episodes
+                self._update_target()
+        # Each call to step() corresponds to n_envs transitions
+        elif self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
+            self._update_target()
+
+        if self.exploration_schedule_type == "episodic":
+            decays = max(0, self._finished_episodes - self.exploration_warmup_episodes)
+            self.exploration_rate = max(self.exploration_final_eps, self.exploration_initial_eps * self.exploration_decay**decays)
+        else:
+            self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
+        self.logger.record("rollout/exploration_rate", self.exploration_rate)
+
+    def _action_values(self, q_values: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        Values of the taken bins, combined over dimensions as ``dim_combination`` says.
+
+        :param q_values: shape ``(batch, ..., D, N)``
+        :param actions: bin indices, shape ``(batch, D)``
+        :return: shape ``(batch, ..., 1)`` ("mean") or ``(batch, ..., D)`` ("independent")
+        """
+        batch_size, action_dims = actions.shape
+        index = actions.view(batch_size, *([1] * (q_values.dim() - 3)), action_dims, 1).expand(*q_values.shape[:-1], 1)
+        values = q_values.gather(-1, index).squeeze(-1)
+        return values.mean(dim=-1, keepdim=True) if self.dim_combination == "mean" else values
+
+    def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
+        """:return: the rewards, shaped to broadcast against :meth:`_action_values` (``(batch, 1)``)"""
+        return replay_data.rewards
+
+    def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
+        """:return: the loss to back-propagate (Huber)"""
+        return F.smooth_l1_loss(current_q_values, target_q_values)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        # Switch to train mode (this affects batch norm / dropout)
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+
+        losses = []
+        for _ in range(gradient_steps):
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            # For n-step replay, discount factor is gamma**n_steps (when no early termination)
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            actions = replay_data.actions.long().view(batch_size, -1)
+            rewards = self._rewards(replay_data)
+            # (batch, 1) -> (batch, 1, ..., 1) so that it broadcasts against the values of every objective
+            not_done_discounts = ((1 - replay_data.dones) * discounts).view(-1, *([1] * (rewards.dim() - 1)))
+
+            with th.no_grad():
+                # Double DQN: the online network chooses the next bins, the target network values them
+                next_actions = self.q_net.select_bins(self.q_net(replay_data.next_observations))
+                next_q_values = self._action_values(self.q_net_target(replay_data.next_observations), next_actions)
+                target_q_values = rewards + not_done_discounts * next_q_values
+
+            current_q_values = self._action_values(self.q_net(replay_data.observations), actions)
+            loss = self._loss(current_q_values, target_q_values)
+            losses.append(loss.item())
+
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            th.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.max_grad_norm, foreach=True)
+            self.policy.optimizer.step()
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/loss", np.mean(losses))
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """
+        Epsilon-greedy action (greedy when ``deterministic``): bin indices, shape ``(D,)`` per observation.
+
+        :param observation: the input observation
+        :param state: The last states (unused, no recurrent policies)
+        :param episode_start: The last masks (unused)
+        :param deterministic: Whether or not to return deterministic actions.
+        :return: the model's action and the next state
+        """
+        if not deterministic and np.random.rand() < self.exploration_rate:
+            if self.policy.is_vectorized_observation(observation):
+                if isinstance(observation, dict):
+                    n_batch = observation[next(iter(observation.keys()))].shape[0]
+                else:
+                    n_batch = observation.shape[0]
+                action = np.array([self.action_space.sample() for _ in range(n_batch)])
+            else:
+                action = np.array(self.action_space.sample())
+        else:
+            action, state = self.policy.predict(observation, state, episode_start, deterministic)
+        return action, state
+
+    def learn(
+        self: SelfBinnedDQN,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "BinnedDQN",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfBinnedDQN:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "q_net", "q_net_target"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], []
