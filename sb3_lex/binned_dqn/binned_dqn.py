@@ -156,7 +156,8 @@ class BinnedDQN(OffPolicyAlgorithm):
             raise ValueError(f"target_update_interval must be an int >= 1 or 'episode', got {target_update_interval!r}")
         if not 0.0 < exploration_decay <= 1.0:
             raise ValueError(f"exploration_decay must lie in (0, 1], got {exploration_decay}")
-        for name, eps in (("exploration_initial_eps", exploration_initial_eps), ("exploration_final_eps", exploration_final_eps)):
+        epsilons = dict(exploration_initial_eps=exploration_initial_eps, exploration_final_eps=exploration_final_eps)
+        for name, eps in epsilons.items():
             if not 0.0 <= eps <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {eps}")
 
@@ -261,7 +262,8 @@ class BinnedDQN(OffPolicyAlgorithm):
 
         if self.exploration_schedule_type == "episodic":
             decays = max(0, self._finished_episodes - self.exploration_warmup_episodes)
-            self.exploration_rate = max(self.exploration_final_eps, self.exploration_initial_eps * self.exploration_decay**decays)
+            decayed = self.exploration_initial_eps * self.exploration_decay**decays
+            self.exploration_rate = max(self.exploration_final_eps, decayed)
         else:
             self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
         self.logger.record("rollout/exploration_rate", self.exploration_rate)

@@ -63,7 +63,9 @@ class BinnedQNetwork(BasePolicy):
         normalize_images: bool = True,
         bias: bool = True,
     ) -> None:
-        super().__init__(observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images)
+        super().__init__(
+            observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
+        )
         if net_arch is None:
             net_arch = [64, 64]
         self.net_arch = net_arch
