@@ -476,9 +476,13 @@ class MultiObjectiveReward(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``MultiObjectiveReward(mo_gymnasium.make("deep-sea-treasure-v0"), "[R1,2R0]")`` selects and orders them
     (named components remain available where the env's info has them, e.g. on ``mo-ant-v5``).
 
-    A component the env cannot provide raises ``ComponentUnavailableError`` (a ``ValueError``) naming the env
-    and its info keys: at construction where knowable (CST on a non-Box action space), else at the first step.
+    A component the env cannot provide raises ``ComponentUnavailableError`` (a ``ValueError``) naming the env:
+    at construction where knowable (CST on a non-Box action space, ORG without ``dt``, CNT on Ant-v4 without
+    contact forces, ``R5`` on a 2-objective env), else at the first step, with the info keys the env does have.
     A NaN or infinite component raises ``FloatingPointError`` naming it.
+    ``info["vector_reward"]`` replaces any value the env put there (read first, by ``R0``..).
+    The components are bound to the env at the first step (which info keys and attributes to read), so each
+    later step only calls them: about 10 us per step for four components.
 
     :param env: the environment; put this wrapper directly around it, inside any action wrapper such as
         ``MultiDiscreteToBox``, so that CST sees the action the env receives
@@ -599,7 +603,7 @@ class MultiObjectiveReward(gym.Wrapper, gym.utils.RecordConstructorArgs):
             for name, fn in self._fns:  # type: ignore[union-attr]
                 value = float(fn(prev_info, action, info, self))
                 if not math.isfinite(value):
-                    raise FloatingPointError(f"Reward component {name} is {value} on {self.env_id} at this step")
+                    raise FloatingPointError(f"Reward component {name} is {value} on {self.env_id}")
                 components[name] = value
         except KeyError as error:
             raise self._unavailable(name, f"missing info key {error}", info) from error

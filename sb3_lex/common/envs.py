@@ -1,0 +1,62 @@
+"""Small envs with known lexicographic optima, for tests and benchmarks."""
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+# Reward vectors (objective 1, objective 2) of the 5 bins in context 0; context 1 mirrors them (bin b <-> 4 - b).
+# Lexicographic optimum: bin 1 (best objective 1, tied with bin 0, then best objective 2).
+# Optimum of the sum and of objective 2 alone: bin 2.
+LEX_CHOICE_TABLE = np.array([[1.0, 0.0], [1.0, 0.6], [0.0, 3.0], [0.6, 1.5], [0.7, 0.2]], dtype=np.float32)
+
+
+class LexChoiceEnv(gym.Env):
+    """
+    A contextual choice whose lexicographic optimum differs from the optimum of the weighted sum and from the
+    optimum of objective 2 alone.
+
+    Each of the ``n_dims`` action dimensions picks one of 5 bins in a context (0 or 1) drawn at every step and
+    shown in the observation (one-hot per dimension, plus the elapsed fraction of the episode). The reward vector
+    is the mean over dimensions of :data:`LEX_CHOICE_TABLE` (mirrored in context 1); the scalar reward is its sum.
+    Episodes end (terminate) after ``episode_length`` steps.
+
+    Lexicographic optimum per step: bin 1 in context 0 and bin 3 in context 1, worth (1.0, 0.6);
+    the sum's and objective 2's optimum: bin 2, worth (0.0, 3.0).
+
+    :param n_dims: number of action dimensions
+    :param episode_length: steps per episode
+    """
+
+    lexicographic_bins = (1, 3)  # per context
+
+    def __init__(self, n_dims: int = 2, episode_length: int = 5) -> None:
+        self.n_dims, self.episode_length = n_dims, episode_length
+        self.action_space = spaces.MultiDiscrete([len(LEX_CHOICE_TABLE)] * n_dims)
+        self.observation_space = spaces.Box(0.0, 1.0, (2 * n_dims + 1,), np.float32)
+        self.reward_space = spaces.Box(-np.inf, np.inf, (2,), np.float32)
+        self._contexts = np.zeros(n_dims, dtype=np.int64)
+        self._t = 0
+
+    def _observation(self) -> np.ndarray:
+        obs = np.zeros(self.observation_space.shape, np.float32)
+        obs[2 * np.arange(self.n_dims) + self._contexts] = 1.0
+        obs[-1] = self._t / self.episode_length
+        return obs
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self._t = 0
+        self._contexts = self.np_random.integers(0, 2, self.n_dims)
+        return self._observation(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        action = np.asarray(action)
+        bins = np.where(self._contexts == 0, action, len(LEX_CHOICE_TABLE) - 1 - action)
+        vector_reward = LEX_CHOICE_TABLE[bins].mean(axis=0)
+        lexicographic = np.mean(action == np.array(self.lexicographic_bins)[self._contexts])
+        self._t += 1
+        self._contexts = self.np_random.integers(0, 2, self.n_dims)
+        info = {"vector_reward": vector_reward, "lexicographic_share": float(lexicographic)}
+        return self._observation(), float(vector_reward.sum()), self._t >= self.episode_length, False, info

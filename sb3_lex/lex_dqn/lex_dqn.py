@@ -1,0 +1,161 @@
+import math
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples
+from torch.nn import functional as F
+
+from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
+from sb3_lex.common.buffers import VectorRewardReplayBuffer
+from sb3_lex.common.selection import SELECTION_RULES
+from sb3_lex.lex_dqn.policies import CnnPolicy, LexDQNPolicy, LexQNetwork, MlpPolicy
+
+SelfLexDQN = TypeVar("SelfLexDQN", bound="LexDQN")
+
+LEX_UPDATES = ("joint", "threshold")
+
+
+class LexDQN(BinnedDQN):
+    """
+    Lexicographic multi-objective DQN over binned actions: K objectives in strict priority order.
+
+    The Q-network has one head per objective on a shared trunk (output ``(K, D, n_bins)``); the greedy action,
+    and the Double-DQN next action, is the lexicographic choice of
+    :func:`~sb3_lex.common.selection.lexicographic_argmax`. Each objective's target is
+    ``r_k + gamma * (1 - done) * Q_target_k(s', a*)``, combined over dimensions as in :class:`BinnedDQN`.
+    Rewards are read from ``info["vector_reward"]`` (see :class:`~sb3_lex.MultiObjectiveReward`).
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy)
+    :param env: The environment to learn from; it must put the K-vector reward in ``info["vector_reward"]``
+    :param n_objectives: K; inferred from the env's ``reward_space`` when None
+    :param lex_update: ``"joint"`` (default): back-propagate the sum of all K TD losses at every gradient step;
+        ``"threshold"`` (the original study): back-propagate only the first objective's loss that is not below
+        ``loss_threshold`` (the last one if all are)
+    :param loss_threshold: the threshold of the ``"threshold"`` rule
+    :param slack: relative tolerance of each objective's preferred bins: ``Q >= max - slack * |max|``
+    :param selection: ``"sequential"`` (default, each objective refines what the earlier ones allow) or
+        ``"intersection"`` (the original study: intersect the preferred sets, falling back to objective 1's)
+    :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy}
+    q_net: LexQNetwork
+    q_net_target: LexQNetwork
+    policy: LexDQNPolicy
+    replay_buffer: VectorRewardReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[LexDQNPolicy],
+        env: GymEnv | str,
+        n_objectives: int | None = None,
+        lex_update: str = "joint",
+        loss_threshold: float = 0.5,
+        slack: float = 0.01,
+        selection: str = "sequential",
+        _init_setup_model: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        _check_choice("lex_update", lex_update, LEX_UPDATES)
+        _check_choice("selection", selection, SELECTION_RULES)
+        if not (math.isfinite(loss_threshold) and loss_threshold >= 0):
+            raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
+        if not (math.isfinite(slack) and slack >= 0):
+            raise ValueError(f"slack must be a finite number >= 0, got {slack}")
+        if kwargs.get("n_steps", 1) != 1:
+            raise ValueError(f"LexDQN supports 1-step returns only, got n_steps={kwargs['n_steps']}")
+        super().__init__(policy, env, _init_setup_model=False, **kwargs)
+        self.n_objectives = n_objectives
+        self.lex_update = lex_update
+        self.loss_threshold = loss_threshold
+        self.slack = slack
+        self.selection = selection
+        # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
+        self.objective_losses = np.zeros((0, 0), dtype=np.float32)
+        if _init_setup_model:
+            self._setup_model()
+
+    def _env_reward_size(self) -> int | None:
+        if self.env is None:
+            return None
+        try:
+            reward_space = self.env.get_attr("reward_space", indices=0)[0]
+        except AttributeError:
+            return None
+        return int(np.prod(reward_space.shape))
+
+    def _setup_model(self) -> None:
+        reward_size = self._env_reward_size()
+        if self.n_objectives is None:
+            if reward_size is None:
+                raise ValueError(
+                    "LexDQN needs n_objectives or an env with a reward_space: wrap the env in "
+                    "sb3_lex.MultiObjectiveReward(env, '[5FWD,HLT,CST]') or pass n_objectives=K"
+                )
+            self.n_objectives = reward_size
+        if isinstance(self.n_objectives, bool) or not isinstance(self.n_objectives, int) or self.n_objectives < 1:
+            raise ValueError(f"n_objectives must be an int >= 1, got {self.n_objectives!r}")
+        if reward_size is not None and reward_size != self.n_objectives:
+            raise ValueError(f"n_objectives={self.n_objectives} but the env's reward_space has {reward_size} objectives")
+
+        if self.replay_buffer_class is None:
+            self.replay_buffer_class = VectorRewardReplayBuffer
+        elif not issubclass(self.replay_buffer_class, VectorRewardReplayBuffer):
+            raise TypeError(f"LexDQN needs a VectorRewardReplayBuffer (sub)class, got {self.replay_buffer_class}")
+        self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_objectives": self.n_objectives}
+        self.policy_kwargs = {
+            **self.policy_kwargs,
+            "n_objectives": self.n_objectives,
+            "slack": self.slack,
+            "selection": self.selection,
+        }
+        super()._setup_model()
+
+    def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
+        """:return: the reward vectors as ``(batch, K, 1)``, to broadcast against each objective's values"""
+        return replay_data.rewards.unsqueeze(-1)
+
+    def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
+        # One Huber loss per objective, shape (K,)
+        losses = F.smooth_l1_loss(current_q_values, target_q_values, reduction="none").mean(dim=(0, 2))
+        values = losses.detach().cpu().numpy()
+        if self.lex_update == "joint":
+            self._step_losses.append(values)
+            return losses.sum()
+        not_below = np.flatnonzero(values >= self.loss_threshold)
+        chosen = int(not_below[0]) if len(not_below) else self.n_objectives - 1
+        masked = np.full_like(values, np.nan)
+        masked[chosen] = values[chosen]
+        self._step_losses.append(masked)
+        return losses[chosen]
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        self._step_losses: list[np.ndarray] = []
+        super().train(gradient_steps, batch_size)
+        self.objective_losses = np.stack(self._step_losses)
+        for k, losses in enumerate(self.objective_losses.T, start=1):
+            for loss in losses:
+                trained = not np.isnan(loss)
+                # record_mean skips None: the mean is over the steps that back-propagated objective k
+                self.logger.record_mean(f"train/loss_obj{k}", float(loss) if trained else None)
+                self.logger.record_mean(f"train/update_share_obj{k}", float(trained))
+
+    def learn(
+        self: SelfLexDQN,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "LexDQN",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfLexDQN:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
