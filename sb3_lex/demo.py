@@ -2,6 +2,7 @@
 The main job, short: train an agent on Ant-v4, evaluate it, save the model, checkpoints and TensorBoard logs.
 
     python -m sb3_lex.demo --timesteps 20000 --log-folder logs
+    python -m sb3_lex.demo --algo lex_dqn --objectives "[5FWD,HLT,CST]" --timesteps 20000
 
 The run lands in ``<log-folder>/<algo>/<env>_<n>/`` (rl_zoo3's layout): ``best_model.zip``, ``<env>.zip``,
 ``checkpoints/``, ``evaluations.npz`` and the TensorBoard events (``tensorboard --logdir <log-folder>``).
@@ -12,11 +13,12 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_lex import BinnedDQN, MultiDiscreteToBox
+from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox, MultiObjectiveReward
 
 # Tuned on Ant-v4, see benchmarks/RESULTS.md
 ANT_HYPERPARAMS: dict[str, Any] = dict(
@@ -40,16 +42,39 @@ def next_run_folder(root: Path, env_id: str) -> Path:
     return root / f"{env_id}_{max(runs, default=0) + 1}"
 
 
-def train(env_id: str, timesteps: int, log_folder: Path, seed: int, eval_freq: int, n_eval_episodes: int) -> Path:
+ALGOS: dict[str, type[BinnedDQN]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN}
+
+
+def train(
+    algo: str,
+    env_id: str,
+    objectives: str | None,
+    timesteps: int,
+    log_folder: Path,
+    seed: int,
+    eval_freq: int,
+    n_eval_episodes: int,
+) -> Path:
+    """
+    :param algo: a key of ``ALGOS``
+    :param env_id: a Box-action gymnasium env id
+    :param objectives: objective spec (see ``MultiObjectiveReward``); None: the env's own reward (BinnedDQN only)
+    :return: the run folder
+    """
     hyperparams = dict(ANT_HYPERPARAMS)
     n_bins = hyperparams.pop("n_bins")
-    run_folder = next_run_folder(log_folder / "binned_dqn", env_id)
-    run_folder.mkdir(parents=True)
-    wrapper = dict(wrapper_class=MultiDiscreteToBox, wrapper_kwargs=dict(n_bins=n_bins))
-    env = make_vec_env(env_id, n_envs=1, seed=seed, **wrapper)
-    eval_env = make_vec_env(env_id, n_envs=1, seed=seed + 1000, **wrapper)
 
-    model = BinnedDQN("MlpPolicy", env, seed=seed, verbose=1, tensorboard_log=str(run_folder), **hyperparams)
+    def wrap(env: gym.Env) -> gym.Env:
+        if objectives is not None:
+            env = MultiObjectiveReward(env, objectives)
+        return MultiDiscreteToBox(env, n_bins)
+
+    run_folder = next_run_folder(log_folder / algo, env_id)
+    run_folder.mkdir(parents=True)
+    env = make_vec_env(env_id, n_envs=1, seed=seed, wrapper_class=wrap)
+    eval_env = make_vec_env(env_id, n_envs=1, seed=seed + 1000, wrapper_class=wrap)
+
+    model = ALGOS[algo]("MlpPolicy", env, seed=seed, verbose=1, tensorboard_log=str(run_folder), **hyperparams)
     callbacks = [
         EvalCallback(
             eval_env, best_model_save_path=str(run_folder), log_path=str(run_folder), eval_freq=eval_freq,
@@ -58,7 +83,7 @@ def train(env_id: str, timesteps: int, log_folder: Path, seed: int, eval_freq: i
         CheckpointCallback(save_freq=max(timesteps // 4, 1), save_path=str(run_folder / "checkpoints"), name_prefix="model"),
     ]  # fmt: skip
     try:
-        model.learn(timesteps, callback=callbacks, tb_log_name="BinnedDQN")
+        model.learn(timesteps, callback=callbacks, tb_log_name=type(model).__name__)
     finally:
         # An interrupted run keeps what it learned
         model.save(run_folder / env_id)
@@ -71,7 +96,9 @@ def train(env_id: str, timesteps: int, log_folder: Path, seed: int, eval_freq: i
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", choices=sorted(ALGOS), default="binned_dqn")
     parser.add_argument("--env", default="Ant-v4", help="a Box-action gymnasium env id")
+    parser.add_argument("--objectives", default=None, help="objective spec, e.g. '[5FWD,HLT,CST]' (needed by lex_dqn)")
     parser.add_argument("--timesteps", type=int, default=20_000)
     parser.add_argument("--log-folder", type=Path, default=Path("logs"))
     parser.add_argument("--seed", type=int, default=0)
@@ -80,7 +107,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.timesteps < 1:
         parser.error(f"--timesteps must be >= 1, got {args.timesteps}")
-    run_folder = train(args.env, args.timesteps, args.log_folder, args.seed, args.eval_freq, args.eval_episodes)
+    if args.algo == "lex_dqn" and args.objectives is None:
+        parser.error("--algo lex_dqn needs --objectives, e.g. '[5FWD,HLT,CST]'")
+    run_folder = train(
+        args.algo, args.env, args.objectives, args.timesteps, args.log_folder, args.seed, args.eval_freq, args.eval_episodes
+    )
     print(f"Run folder: {run_folder}  (TensorBoard: tensorboard --logdir {args.log_folder})")
 
 

@@ -5,19 +5,21 @@ import torch as th
 SELECTION_RULES = ("sequential", "intersection")
 
 
-def preferred_bins(q_values: th.Tensor, candidates: th.Tensor, slack: float) -> th.Tensor:
+def preferred_bins(q_values: th.Tensor, candidates: th.Tensor | None, slack: float) -> th.Tensor:
     """
     The bins that one objective prefers within a candidate set: ``{b in C : Q(b) >= m - slack * |m|}``,
     ``m = max over C of Q``.
 
     :param q_values: Q-values of one objective, shape ``(..., N)``
-    :param candidates: boolean mask of the candidate set C, broadcastable to ``q_values`` (non-empty per row)
+    :param candidates: boolean mask of the candidate set C, broadcastable to ``q_values`` (non-empty per row);
+        None for all bins
     :param slack: relative tolerance, >= 0
     :return: boolean mask, shape of ``q_values``
     """
-    masked = q_values.masked_fill(~candidates, -th.inf)
-    best = masked.amax(dim=-1, keepdim=True)
-    return masked >= best - slack * best.abs()
+    if candidates is not None:
+        q_values = th.where(candidates, q_values, -th.inf)
+    best = q_values.amax(dim=-1, keepdim=True)
+    return q_values >= best - slack * best.abs()
 
 
 def lexicographic_argmax(
@@ -42,17 +44,17 @@ def lexicographic_argmax(
         raise ValueError(f"q_values must have shape (B, K, D, N), got {tuple(q_values.shape)}")
     if slack < 0:
         raise ValueError(f"slack must be >= 0, got {slack}")
-    all_bins = th.ones(q_values.shape[-2:], dtype=th.bool, device=q_values.device) if valid_bins is None else valid_bins
     n_objectives = q_values.shape[1]
     if rule == "sequential":
-        candidates = all_bins
+        candidates = valid_bins
         for k in range(n_objectives - 1):
             candidates = preferred_bins(q_values[:, k], candidates, slack)
-        return q_values[:, -1].masked_fill(~candidates, -th.inf).argmax(dim=-1)
+        last = q_values[:, -1] if candidates is None else th.where(candidates, q_values[:, -1], -th.inf)
+        return last.argmax(dim=-1)
     if rule == "intersection":
-        chosen = preferred_bins(q_values[:, 0], all_bins, slack)
+        chosen = preferred_bins(q_values[:, 0], valid_bins, slack)
         for k in range(1, n_objectives):
-            both = chosen & preferred_bins(q_values[:, k], all_bins, slack)
+            both = chosen & preferred_bins(q_values[:, k], valid_bins, slack)
             chosen = th.where(both.any(dim=-1, keepdim=True), both, chosen)
-        return q_values[:, 0].masked_fill(~chosen, -th.inf).argmax(dim=-1)
+        return th.where(chosen, q_values[:, 0], -th.inf).argmax(dim=-1)
     raise ValueError(f"rule must be one of {SELECTION_RULES}, got {rule!r}")
