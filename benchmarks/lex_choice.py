@@ -17,17 +17,8 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_lex import BinnedDQN, LexDQN
-from sb3_lex.common.envs import LexChoiceEnv
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv
 
-HYPERPARAMS = dict(
-    learning_rate=1e-3,
-    learning_starts=500,
-    batch_size=64,
-    train_freq=1,
-    target_update_interval=200,
-    exploration_fraction=0.3,
-    policy_kwargs=dict(net_arch=[64]),
-)
 CONFIGS = {
     "LexDQN joint + sequential (default)": dict(lex_update="joint", selection="sequential"),
     "LexDQN threshold + intersection (original)": dict(lex_update="threshold", selection="intersection"),
@@ -74,9 +65,9 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
     th.set_num_threads(1)
     options = CONFIGS[name]
     if options is None:
-        model = BinnedDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **HYPERPARAMS)
+        model = BinnedDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS)
     else:
-        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **HYPERPARAMS, **options)
+        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS, **options)
     shares = UpdateShares()
     model.learn(timesteps, callback=shares)
     lexicographic, sums = evaluate(model)

@@ -22,8 +22,8 @@ from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox, MultiObjectiveReward
 
 # Tuned on Ant-v4, see benchmarks/RESULTS.md
 ANT_HYPERPARAMS: dict[str, Any] = dict(
-    n_bins=11,
-    learning_rate=1e-4,
+    n_bins=5,
+    learning_rate=3e-4,
     buffer_size=200_000,
     learning_starts=5_000,
     batch_size=128,

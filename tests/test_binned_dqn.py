@@ -250,3 +250,11 @@ def test_learns_identity_multi_discrete():
     mean_return, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=10)
     assert untrained < 40
     assert mean_return > 90
+
+
+def test_ant_with_defaults():
+    model = BinnedDQN("MlpPolicy", "Ant-v4").learn(1000)
+    assert model.num_timesteps == 1000 and model.replay_buffer.size() == 1000
+    assert model._n_updates == (1000 - 100) // 4  # learning_starts=100, train_freq=4, gradient_steps=1
+    actions = model.replay_buffer.actions[:1000, 0]
+    assert actions.shape == (1000, 8) and actions.min() == 0 and actions.max() == 10

@@ -7,19 +7,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
 
 from sb3_lex import LexDQN, MultiObjectiveReward
-from sb3_lex.common.envs import LexChoiceEnv
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv
 from sb3_lex.common.selection import lexicographic_argmax
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
-LEX_CHOICE_HYPERPARAMS = dict(
-    learning_rate=1e-3,
-    learning_starts=500,
-    batch_size=64,
-    train_freq=1,
-    target_update_interval=200,
-    exploration_fraction=0.3,
-    policy_kwargs=dict(net_arch=[64]),
-)
 
 
 def ant(spec="[5FWD,HLT,CST]"):
@@ -231,3 +222,10 @@ def test_reward_space_of_lex_choice_env():
     _, reward, *_, info = env.step(best)
     np.testing.assert_allclose(info["vector_reward"], [1.0, 0.6])
     assert reward == pytest.approx(1.6) and info["lexicographic_share"] == 1.0
+
+
+def test_ant_with_defaults():
+    model = LexDQN("MlpPolicy", MultiObjectiveReward(gym.make("Ant-v4"), "[5FWD,HLT,CST]")).learn(2000)
+    assert (model.n_objectives, model.lex_update, model.selection, model.slack) == (3, "joint", "sequential", 0.01)
+    assert model._n_updates == (2000 - 100) // 4
+    assert model.replay_buffer.rewards[:2000, 0].shape == (2000, 3)

@@ -10,6 +10,16 @@ from gymnasium import spaces
 # Lexicographic optimum: bin 1 (best objective 1, tied with bin 0, then best objective 2).
 # Optimum of the sum and of objective 2 alone: bin 2.
 LEX_CHOICE_TABLE = np.array([[1.0, 0.0], [1.0, 0.6], [0.0, 3.0], [0.6, 1.5], [0.7, 0.2]], dtype=np.float32)
+# Training settings under which LexDQN's defaults find the optimum in ~5000 steps (tests, benchmarks/lex_choice.py)
+LEX_CHOICE_HYPERPARAMS: dict[str, Any] = dict(
+    learning_rate=1e-3,
+    learning_starts=500,
+    batch_size=64,
+    train_freq=1,
+    target_update_interval=200,
+    exploration_fraction=0.3,
+    policy_kwargs=dict(net_arch=[64]),
+)
 
 
 class LexChoiceEnv(gym.Env):

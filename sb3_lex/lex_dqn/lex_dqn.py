@@ -1,18 +1,16 @@
 import math
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples
+from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples
 from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
 from sb3_lex.common.buffers import VectorRewardReplayBuffer
 from sb3_lex.common.selection import SELECTION_RULES
 from sb3_lex.lex_dqn.policies import CnnPolicy, LexDQNPolicy, LexQNetwork, MlpPolicy
-
-SelfLexDQN = TypeVar("SelfLexDQN", bound="LexDQN")
 
 LEX_UPDATES = ("joint", "threshold")
 
@@ -141,21 +139,3 @@ class LexDQN(BinnedDQN):
                 # record_mean skips None: the mean is over the steps that back-propagated objective k
                 self.logger.record_mean(f"train/loss_obj{k}", float(loss) if trained else None)
                 self.logger.record_mean(f"train/update_share_obj{k}", float(trained))
-
-    def learn(
-        self: SelfLexDQN,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "LexDQN",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfLexDQN:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
