@@ -258,3 +258,18 @@ def test_ant_with_defaults():
     assert model._n_updates == (1000 - 100) // 4  # learning_starts=100, train_freq=4, gradient_steps=1
     actions = model.replay_buffer.actions[:1000, 0]
     assert actions.shape == (1000, 8) and actions.min() == 0 and actions.max() == 10
+
+
+def test_cnn_and_multi_input_policies():
+    from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
+
+    cnn = BinnedDQN("CnnPolicy", FakeImageEnv(screen_height=36, screen_width=36, discrete=True), **SMALL)
+    assert type(cnn.q_net.features_extractor).__name__ == "NatureCNN"
+    multi = BinnedDQN("MultiInputPolicy", SimpleMultiObsEnv(random_start=False), **SMALL)
+    assert type(multi.q_net.features_extractor).__name__ == "CombinedExtractor"
+    for model in (cnn, multi):
+        model.learn(60)
+        assert model._n_updates == 3  # after steps 52, 56 and 60
+        obs = model.observation_space.sample()
+        action, _ = model.predict(obs, deterministic=True)
+        assert model.action_space.contains(int(action))
