@@ -205,9 +205,8 @@ def test_n_envs():
     assert actions.shape == (2, 1)
 
 
-def test_learns_pendulum():
+def test_learns_pendulum(one_thread):
     """A random policy scores about -1200 on Pendulum; a learned one better than -400."""
-    th.set_num_threads(1)
     model = BinnedDQN(
         "MlpPolicy",
         "Pendulum-v1",
@@ -230,7 +229,7 @@ def test_learns_pendulum():
     assert mean_return > -400
 
 
-def test_learns_identity_multi_discrete():
+def test_learns_identity_multi_discrete(one_thread):
     """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
     env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)
     model = BinnedDQN(
@@ -273,3 +272,18 @@ def test_cnn_and_multi_input_policies():
         obs = model.observation_space.sample()
         action, _ = model.predict(obs, deterministic=True)
         assert model.action_space.contains(int(action))
+
+
+def test_learn_defaults_and_bad_timesteps(monkeypatch):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", **SMALL)
+    seen = {}
+    monkeypatch.setattr(
+        BinnedDQN.__mro__[1], "learn", lambda self, total_timesteps, **kwargs: seen.update(kwargs, steps=total_timesteps)
+    )
+    model.learn()
+    assert seen["steps"] == 100_000 and seen["tb_log_name"] == "BinnedDQN"
+    model.learn(1e3)
+    assert seen["steps"] == 1000 and isinstance(seen["steps"], int)
+    for bad in (0, -5, 2.5, True):
+        with pytest.raises(ValueError, match="total_timesteps"):
+            model.learn(bad)

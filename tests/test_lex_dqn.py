@@ -197,12 +197,11 @@ def lexicographic_share(model, episodes=40):
     return float(np.mean(shares))
 
 
-def test_learns_lexicographic_optimum():
+def test_learns_lexicographic_optimum(one_thread):
     """
     The optimum of the sum and of objective 2 alone is bin 2; the lexicographic optimum is bin 1 (context 0),
     which a random or untrained agent picks 1/5 of the time and a scalar agent never.
     """
-    th.set_num_threads(1)
     shares = []
     for seed in range(4):
         model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS)

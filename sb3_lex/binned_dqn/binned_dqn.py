@@ -19,6 +19,7 @@ from sb3_lex.common.wrappers import MultiDiscreteToBox
 SelfBinnedDQN = TypeVar("SelfBinnedDQN", bound="BinnedDQN")
 
 DEFAULT_N_BINS = 11
+DEFAULT_TOTAL_TIMESTEPS = 100_000
 EXPLORATION_SCHEDULES = ("linear", "episodic")
 DIM_COMBINATIONS = ("mean", "independent")
 
@@ -354,15 +355,21 @@ class BinnedDQN(OffPolicyAlgorithm):
 
     def learn(
         self: SelfBinnedDQN,
-        total_timesteps: int,
+        total_timesteps: int = DEFAULT_TOTAL_TIMESTEPS,
         callback: MaybeCallback = None,
         log_interval: int = 4,
         tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfBinnedDQN:
+        """
+        SB3's ``learn``; ``total_timesteps`` defaults to 100k steps and ``tb_log_name`` to the class name.
+        """
+        # 1e5 is a whole number of steps; 2.5 or True is a mistake
+        if isinstance(total_timesteps, bool) or not float(total_timesteps).is_integer() or total_timesteps < 1:
+            raise ValueError(f"total_timesteps must be a whole number >= 1, got {total_timesteps!r}")
         return super().learn(
-            total_timesteps=total_timesteps,
+            total_timesteps=int(total_timesteps),
             callback=callback,
             log_interval=log_interval,
             tb_log_name=tb_log_name or type(self).__name__,
