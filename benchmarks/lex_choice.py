@@ -17,7 +17,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_lex import BinnedDQN, LexDQN
-from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
 
 CONFIGS = {
     "LexDQN joint + sequential (default)": dict(lex_update="joint", selection="sequential"),
@@ -45,21 +45,6 @@ class UpdateShares(BaseCallback):
         return True
 
 
-def evaluate(model: BinnedDQN, episodes: int = 40) -> tuple[float, np.ndarray]:
-    env = LexChoiceEnv()
-    env.reset(seed=12345)
-    shares, sums = [], np.zeros(2)
-    for _ in range(episodes):
-        obs, _ = env.reset()
-        done = False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, done, _, info = env.step(action)
-            shares.append(info["lexicographic_share"])
-            sums += info["vector_reward"]
-    return float(np.mean(shares)), sums / episodes
-
-
 def run(job: tuple[str, int, int]) -> dict[str, Any]:
     name, seed, timesteps = job
     th.set_num_threads(1)
@@ -70,7 +55,7 @@ def run(job: tuple[str, int, int]) -> dict[str, Any]:
         model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS, **options)
     shares = UpdateShares()
     model.learn(timesteps, callback=shares)
-    lexicographic, sums = evaluate(model)
+    lexicographic, sums = evaluate_lex_choice(model)
     trained = shares.trained / max(shares.steps, 1) if options is not None else np.full(2, np.nan)
     return dict(
         name=name, seed=seed, lexicographic=lexicographic, obj1=sums[0], obj2=sums[1], share1=trained[0], share2=trained[1]

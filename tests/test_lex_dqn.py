@@ -7,7 +7,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
 
 from sb3_lex import LexDQN, MultiObjectiveReward
-from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
 from sb3_lex.common.selection import lexicographic_argmax
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
@@ -183,20 +183,6 @@ def test_n_envs_and_optimize_memory_usage():
     assert model.replay_buffer.sample(8).rewards.shape == (8, 2)
 
 
-def lexicographic_share(model, episodes=40):
-    env = LexChoiceEnv()
-    env.reset(seed=12345)
-    shares = []
-    for _ in range(episodes):
-        obs, _ = env.reset()
-        done = False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, done, _, info = env.step(action)
-            shares.append(info["lexicographic_share"])
-    return float(np.mean(shares))
-
-
 def test_learns_lexicographic_optimum(one_thread):
     """
     The optimum of the sum and of objective 2 alone is bin 2; the lexicographic optimum is bin 1 (context 0),
@@ -206,9 +192,9 @@ def test_learns_lexicographic_optimum(one_thread):
     for seed in range(4):
         model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS)
         if seed == 0:
-            assert lexicographic_share(model) < 0.5
+            assert evaluate_lex_choice(model)[0] < 0.5
         model.learn(5000)
-        shares.append(lexicographic_share(model))
+        shares.append(evaluate_lex_choice(model)[0])
     assert sum(share > 0.95 for share in shares) >= 3, shares
 
 

@@ -1,6 +1,6 @@
 """Small envs with known lexicographic optima, for tests and benchmarks."""
 
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -70,3 +70,30 @@ class LexChoiceEnv(gym.Env):
         self._contexts = self.np_random.integers(0, 2, self.n_dims)
         info = {"vector_reward": vector_reward, "lexicographic_share": float(lexicographic)}
         return self._observation(), float(vector_reward.sum()), self._t >= self.episode_length, False, info
+
+
+class Predictor(Protocol):
+    def predict(self, observation: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, Any]: ...
+
+
+def evaluate_lex_choice(model: Predictor, episodes: int = 40, seed: int = 12345) -> tuple[float, np.ndarray]:
+    """
+    Greedy episodes on :class:`LexChoiceEnv`.
+
+    :param model: anything with SB3's ``predict``
+    :param episodes: number of episodes
+    :param seed: seed of the contexts
+    :return: the share of lexicographically optimal choices, and the mean per-episode sums of the two objectives
+    """
+    env = LexChoiceEnv()
+    env.reset(seed=seed)
+    shares, sums = [], np.zeros(2)
+    for _ in range(episodes):
+        obs, _ = env.reset()
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, done, _, info = env.step(action)
+            shares.append(info["lexicographic_share"])
+            sums += info["vector_reward"]
+    return float(np.mean(shares)), sums / episodes
