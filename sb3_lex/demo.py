@@ -83,7 +83,7 @@ def train(
         CheckpointCallback(save_freq=max(timesteps // 4, 1), save_path=str(run_folder / "checkpoints"), name_prefix="model"),
     ]  # fmt: skip
     try:
-        model.learn(timesteps, callback=callbacks, tb_log_name=type(model).__name__)
+        model.learn(timesteps, callback=callbacks)
     finally:
         # An interrupted run keeps what it learned
         model.save(run_folder / env_id)

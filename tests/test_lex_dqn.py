@@ -214,3 +214,18 @@ def test_ant_with_defaults():
     assert (model.n_objectives, model.lex_update, model.selection, model.slack) == (3, "joint", "sequential", 0.01)
     assert model._n_updates == (2000 - 100) // 4
     assert model.replay_buffer.rewards[:2000, 0].shape == (2000, 3)
+
+
+@pytest.mark.parametrize("selection", ["sequential", "intersection"])
+def test_missing_bins_of_uneven_dimensions_are_never_chosen(selection):
+    from stable_baselines3.common.utils import ConstantSchedule
+
+    from sb3_lex.lex_dqn.policies import LexDQNPolicy
+
+    policy = LexDQNPolicy(
+        spaces.Box(-1, 1, (4,), np.float32), spaces.MultiDiscrete([2, 7]), ConstantSchedule(1e-3),
+        net_arch=[8], n_objectives=3, selection=selection,
+    )  # fmt: skip
+    actions = policy._predict(th.randn(500, 4, generator=th.Generator().manual_seed(0)))
+    assert actions[:, 0].max() <= 1 and actions[:, 1].max() <= 6
+    assert len(actions[:, 1].unique()) > 2  # the wide dimension does use its bins

@@ -52,8 +52,8 @@ class LexQNetwork(BinnedQNetwork):
         return (self.n_objectives, self.action_dims, self.n_bins)
 
     def select_bins(self, q_values: th.Tensor) -> th.Tensor:
-        valid_bins = None if self.invalid_bins is None else ~self.invalid_bins
-        return lexicographic_argmax(q_values, self.slack, self.selection, valid_bins)
+        # forward() already padded missing bins with -inf, which no preferred set or argmax picks
+        return lexicographic_argmax(q_values, self.slack, self.selection)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
