@@ -40,7 +40,7 @@ def test_objective_count_errors():
         (dict(selection="union"), "selection"),
         (dict(slack=-0.1), "slack"),
         (dict(loss_threshold=float("nan")), "loss_threshold"),
-        (dict(n_steps=3), "n_steps"),
+        (dict(n_steps=0), "n_steps"),
     ],
 )
 def test_bad_options(kwargs, match):

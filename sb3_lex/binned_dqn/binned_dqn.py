@@ -13,7 +13,7 @@ from stable_baselines3.common.utils import LinearSchedule, get_parameters_by_nam
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, BinnedQNetwork, CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, BinnedQNetwork, CnnPolicy, MlpPolicy, MultiInputPolicy, action_bins
 from sb3_lex.common.wrappers import MultiDiscreteToBox
 
 SelfBinnedDQN = TypeVar("SelfBinnedDQN", bound="BinnedDQN")
@@ -92,6 +92,9 @@ class BinnedDQN(OffPolicyAlgorithm):
     :param exploration_final_eps: final value (linear) or floor (episodic) of random action probability
     :param exploration_decay: multiplicative decay per episode of the episodic schedule
     :param exploration_warmup_episodes: episodes before the episodic decay starts
+    :param per_dimension_exploration: ``False`` (SB3's DQN): with probability epsilon the whole action is random;
+        ``True`` (DecQN): each action dimension independently takes a random bin with probability epsilon, the
+        others stay greedy
     :param dim_combination: how the per-dimension values form the TD error: ``"mean"`` (BDQ / DecQN:
         ``Q(s, a) = mean_d Q_d(s, a_d)``, one target per transition) or ``"independent"`` (one TD target per dimension)
     :param max_grad_norm: The maximum value for the gradient clipping
@@ -139,6 +142,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         exploration_final_eps: float = 0.05,
         exploration_decay: float = 0.99,
         exploration_warmup_episodes: int = 0,
+        per_dimension_exploration: bool = False,
         dim_combination: str = "mean",
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
@@ -155,6 +159,8 @@ class BinnedDQN(OffPolicyAlgorithm):
             isinstance(target_update_interval, int | np.integer) and target_update_interval >= 1
         ):
             raise ValueError(f"target_update_interval must be an int >= 1 or 'episode', got {target_update_interval!r}")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
+            raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
         if not 0.0 < exploration_decay <= 1.0:
             raise ValueError(f"exploration_decay must lie in (0, 1], got {exploration_decay}")
         epsilons = dict(exploration_initial_eps=exploration_initial_eps, exploration_final_eps=exploration_final_eps)
@@ -196,6 +202,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.exploration_fraction = exploration_fraction
         self.exploration_decay = exploration_decay
         self.exploration_warmup_episodes = exploration_warmup_episodes
+        self.per_dimension_exploration = per_dimension_exploration
         self.dim_combination = dim_combination
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs
@@ -340,7 +347,12 @@ class BinnedDQN(OffPolicyAlgorithm):
         :param deterministic: Whether or not to return deterministic actions.
         :return: the model's action and the next state
         """
-        if not deterministic and np.random.rand() < self.exploration_rate:
+        if not deterministic and self.per_dimension_exploration:
+            action, state = self.policy.predict(observation, state, episode_start, deterministic)
+            # Discrete: one dimension, so this is the same as whole-action exploration
+            random_bins = np.random.randint(0, action_bins(self.action_space), size=action.shape)
+            action = np.where(np.random.rand(*action.shape) < self.exploration_rate, random_bins, action)
+        elif not deterministic and np.random.rand() < self.exploration_rate:
             if self.policy.is_vectorized_observation(observation):
                 if isinstance(observation, dict):
                     n_batch = observation[next(iter(observation.keys()))].shape[0]

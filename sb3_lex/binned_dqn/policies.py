@@ -48,6 +48,8 @@ class BinnedQNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
+    :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (as in
+        DecQN / CQN); it keeps the trunk's features on one scale while the value targets grow
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -62,6 +64,7 @@ class BinnedQNetwork(BasePolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         bias: bool = True,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
@@ -72,17 +75,25 @@ class BinnedQNetwork(BasePolicy):
         self.activation_fn = activation_fn
         self.features_dim = features_dim
         self.bias = bias
+        self.layer_norm = layer_norm
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
-        self.q_net = nn.Sequential(
-            *create_mlp(self.features_dim, int(np.prod(self.q_shape)), net_arch, activation_fn, with_bias=bias)
-        )
+        self.q_net = nn.Sequential(*self._make_mlp(int(np.prod(self.q_shape))))
         # Pad dimensions with fewer bins with -inf so that argmax never picks a bin that does not exist
         self.invalid_bins: th.Tensor | None
         if np.all(bins == self.n_bins):
             self.invalid_bins = None
         else:
             self.register_buffer("invalid_bins", th.as_tensor(np.arange(self.n_bins)[None] >= bins[:, None]))
+
+    def _make_mlp(self, output_dim: int) -> list[nn.Module]:
+        if not self.layer_norm:
+            return create_mlp(self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias)
+        layers: list[nn.Module] = []
+        for in_dim, out_dim in zip([self.features_dim, *self.net_arch[:-1]], self.net_arch, strict=True):
+            layers += [nn.Linear(in_dim, out_dim, bias=self.bias), nn.LayerNorm(out_dim, bias=self.bias), self.activation_fn()]
+        layers.append(nn.Linear(self.net_arch[-1] if self.net_arch else self.features_dim, output_dim, bias=self.bias))
+        return layers
 
     @property
     def q_shape(self) -> tuple[int, ...]:
@@ -120,6 +131,7 @@ class BinnedQNetwork(BasePolicy):
                 activation_fn=self.activation_fn,
                 features_extractor=self.features_extractor,
                 bias=self.bias,
+                layer_norm=self.layer_norm,
             )
         )
         return data
@@ -132,6 +144,7 @@ class BinnedDQNPolicy(DQNPolicy):
     Takes the arguments of SB3's ``DQNPolicy``, plus:
 
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
+    :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm``
     """
 
     q_net: BinnedQNetwork  # type: ignore[assignment]
@@ -151,10 +164,11 @@ class BinnedDQNPolicy(DQNPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         bias: bool = True,
+        layer_norm: bool = False,
         **q_net_kwargs: Any,
     ) -> None:
         # Read by make_q_net(), which DQNPolicy.__init__ calls
-        self.q_net_kwargs = {"bias": bias, **q_net_kwargs}
+        self.q_net_kwargs = {"bias": bias, "layer_norm": layer_norm, **q_net_kwargs}
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW):
             # One fused kernel instead of a Python loop over the parameters: ~10% of a gradient step on CPU
             optimizer_kwargs = {"fused": True}

@@ -3,7 +3,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -73,3 +73,56 @@ class VectorRewardReplayBuffer(ReplayBuffer):
         samples = super()._get_samples(batch_inds, env)
         # ReplayBuffer flattens the picked rewards to (batch * K, 1)
         return samples._replace(rewards=samples.rewards.view(-1, self.n_objectives))
+
+
+class VectorRewardNStepReplayBuffer(VectorRewardReplayBuffer, NStepReplayBuffer):
+    """
+    :class:`VectorRewardReplayBuffer` with SB3's n-step returns (``NStepReplayBuffer``), one per objective: each
+    sample's ``rewards`` row is ``sum_{i < m} gamma^i r_{t+i}`` of shape ``(n_objectives,)``, with ``m <= n_steps``
+    cut at the first termination or truncation, and ``discounts`` is ``gamma^m``.
+
+    :param n_steps: Number of steps to accumulate rewards for n-step returns
+    :param gamma: Discount factor for future rewards
+    :param kwargs: the arguments of :class:`VectorRewardReplayBuffer`
+    """
+
+    def __init__(self, *args: Any, n_steps: int = 3, gamma: float = 0.99, **kwargs: Any) -> None:
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
+            raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
+        super().__init__(*args, n_steps=n_steps, gamma=gamma, **kwargs)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
+        if env is not None and env.norm_reward:
+            raise ValueError("VecNormalize(norm_reward=True) normalises a scalar reward; it cannot scale reward vectors")
+        # SB3's n-step sampling (NStepReplayBuffer._get_samples), with a trailing objective axis on the rewards
+        env_indices = np.random.randint(0, self.n_envs, size=batch_inds.shape)
+        # The transition before self.pos is not followed by its own episode's next step: treat it as truncated
+        last_valid_index = self.pos - 1
+        original_timeout_values = self.timeouts[last_valid_index].copy()
+        self.timeouts[last_valid_index] = np.logical_or(original_timeout_values, np.logical_not(self.dones[last_valid_index]))
+
+        indices = (batch_inds[:, None] + np.arange(self.n_steps)[None]) % self.buffer_size  # (batch, n)
+        steps_at = (indices, env_indices[:, None])
+        done_or_truncated = np.logical_or(self.dones[steps_at], self.timeouts[steps_at])
+        rewards_seq = self.rewards[steps_at]  # (batch, n, K)
+        done_idx = np.where(done_or_truncated.any(axis=1), done_or_truncated.argmax(axis=1), self.n_steps - 1)
+        mask = np.arange(self.n_steps)[None] <= done_idx[:, None]  # (batch, n): up to the first end, inclusive
+        target_q_discounts = self.gamma ** mask.sum(axis=1, keepdims=True).astype(np.float32)
+        step_discounts = (self.gamma ** np.arange(self.n_steps, dtype=np.float32))[None] * mask  # (batch, n)
+        n_step_returns = np.einsum("bnk,bn->bk", rewards_seq, step_discounts.astype(np.float32))
+
+        last_indices = (batch_inds + done_idx) % self.buffer_size
+        next_obs = self._normalize_obs(self.next_observations[last_indices, env_indices], env)
+        next_dones = self.dones[last_indices, env_indices][:, None].astype(np.float32)
+        next_timeouts = self.timeouts[last_indices, env_indices][:, None].astype(np.float32)
+        self.timeouts[last_valid_index] = original_timeout_values
+
+        obs = self._normalize_obs(self.observations[batch_inds, env_indices], env)
+        return ReplayBufferSamples(
+            observations=self.to_torch(obs),  # type: ignore[arg-type]
+            actions=self.to_torch(self.actions[batch_inds, env_indices]),
+            next_observations=self.to_torch(next_obs),  # type: ignore[arg-type]
+            dones=self.to_torch(next_dones * (1.0 - next_timeouts)),
+            rewards=self.to_torch(n_step_returns),
+            discounts=self.to_torch(target_q_discounts),
+        )

@@ -1,4 +1,5 @@
 import math
+import warnings
 from typing import Any, ClassVar
 
 import numpy as np
@@ -8,7 +9,7 @@ from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples
 from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
-from sb3_lex.common.buffers import VectorRewardReplayBuffer
+from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
 from sb3_lex.common.selection import SELECTION_RULES
 from sb3_lex.lex_dqn.policies import CnnPolicy, LexDQNPolicy, LexQNetwork, MlpPolicy
 
@@ -62,8 +63,6 @@ class LexDQN(BinnedDQN):
             raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
         if not (math.isfinite(slack) and slack >= 0):
             raise ValueError(f"slack must be a finite number >= 0, got {slack}")
-        if kwargs.get("n_steps", 1) != 1:
-            raise ValueError(f"LexDQN supports 1-step returns only, got n_steps={kwargs['n_steps']}")
         super().__init__(policy, env, _init_setup_model=False, **kwargs)
         self.n_objectives = n_objectives
         self.lex_update = lex_update
@@ -99,7 +98,11 @@ class LexDQN(BinnedDQN):
             raise ValueError(f"n_objectives={self.n_objectives} but the env's reward_space has {reward_size} objectives")
 
         if self.replay_buffer_class is None:
-            self.replay_buffer_class = VectorRewardReplayBuffer
+            if self.n_steps > 1:
+                self.replay_buffer_class = VectorRewardNStepReplayBuffer
+                self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
+            else:
+                self.replay_buffer_class = VectorRewardReplayBuffer
         elif not issubclass(self.replay_buffer_class, VectorRewardReplayBuffer):
             raise TypeError(f"LexDQN needs a VectorRewardReplayBuffer (sub)class, got {self.replay_buffer_class}")
         self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_objectives": self.n_objectives}
@@ -109,7 +112,10 @@ class LexDQN(BinnedDQN):
             "slack": self.slack,
             "selection": self.selection,
         }
-        super()._setup_model()
+        with warnings.catch_warnings():
+            # OffPolicyAlgorithm warns that n_steps is ignored with a replay_buffer_class: here it chose the class
+            warnings.filterwarnings("ignore", message="`n_steps=")
+            super()._setup_model()
 
     def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
         """:return: the reward vectors as ``(batch, K, 1)``, to broadcast against each objective's values"""

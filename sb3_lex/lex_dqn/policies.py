@@ -31,6 +31,7 @@ class LexQNetwork(BinnedQNetwork):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         bias: bool = True,
+        layer_norm: bool = False,
         n_objectives: int = 1,
         slack: float = 0.01,
         selection: str = "sequential",
@@ -44,7 +45,8 @@ class LexQNetwork(BinnedQNetwork):
         # Read by q_shape while the parent builds the output layer
         self.n_objectives, self.slack, self.selection = n_objectives, float(slack), selection
         super().__init__(
-            observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images, bias
+            observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images, bias,
+            layer_norm,
         )
 
     @property
