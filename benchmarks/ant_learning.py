@@ -1,14 +1,22 @@
 """
-Learning quality on Ant-v4: train, then evaluate the greedy agent over 10 episodes and report its mean return
-(the env's standard reward) and its mean per-episode sums of the FWD, HLT and CST components.
+Learning quality on Ant-v4: train, evaluating the greedy agent along the way, then evaluate it over 10 episodes
+and report its mean return (the env's standard reward) and its mean per-episode sums of the FWD, HLT and CST
+components.
 
-    # BinnedDQN on the standard reward, 3 seeds, 100k steps
-    python benchmarks/ant_learning.py --algo binned_dqn --timesteps 100000 --seeds 0 1 2
+    # BinnedDQN on the standard reward, 3 seeds, 300k steps, with hyperparameter overrides
+    python benchmarks/ant_learning.py --algo binned_dqn --timesteps 300000 --seeds 0 1 2 \
+        --hyperparams '{"normalize": true, "policy_kwargs": {"net_arch": [512, 128], "layer_norm": true}}' --tag ln
     # LexDQN on [5FWD,HLT,CST] against BinnedDQN on the weighted sum 5FWD+HLT+CST
     python benchmarks/ant_learning.py --algo lex_dqn --objectives "[5FWD,HLT,CST]" --seeds 0 1 2
     python benchmarks/ant_learning.py --algo binned_dqn --objectives "5FWD+HLT+CST" --seeds 0 1 2
+    # SB3's SAC with RL Zoo's Ant-v4 hyperparameters, same evaluation
+    python benchmarks/ant_learning.py --algo sac --timesteps 100000 --seeds 0 1
 
-Seeds run in parallel processes (``--workers``, one torch thread each); one JSON file per run goes to ``--out``.
+Hyperparameters: ``sb3_lex.demo.ANT_HYPERPARAMS`` updated by ``--hyperparams`` (JSON). As in RL Zoo's YAML,
+``n_bins`` sizes the action wrapper and ``normalize`` (true, or VecNormalize's kwargs) normalises observations
+(``norm_reward`` stays off: LexDQN reads reward vectors). Seeds run in parallel processes (``--workers``, one torch
+thread each); one JSON file per run, with the evaluation curve (every ``--eval-every`` steps, 5 episodes, and the
+training seconds spent until then), goes to ``--out``. ``benchmarks/ant_curves.py`` plots them.
 """
 
 import argparse
@@ -21,29 +29,53 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox, MultiObjectiveReward
 from sb3_lex.demo import ANT_HYPERPARAMS
 
 ENV_ID = "Ant-v4"
 COMPONENTS = ("FWD", "HLT", "CST")
+ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN, "sac": SAC}
+# RL Zoo's hyperparams/sac.yml for Ant-v4 (mujoco defaults)
+SAC_ZOO_HYPERPARAMS: dict[str, Any] = dict(learning_starts=10_000)
 
 
-def make_env(objectives: str | None) -> gym.Env:
-    env = gym.make(ENV_ID)
-    return env if objectives is None else MultiObjectiveReward(env, objectives)
+def _normalize_kwargs(normalize: bool | dict[str, Any]) -> dict[str, Any] | None:
+    if normalize is False:
+        return None
+    kwargs = {"norm_obs": True, "norm_reward": False, **({} if normalize is True else normalize)}
+    if kwargs["norm_reward"]:
+        raise ValueError("normalize: norm_reward must stay False (LexDQN reads reward vectors; evaluation uses raw rewards)")
+    return kwargs
 
 
-def evaluate(model: BinnedDQN, episodes: int, seed: int) -> dict[str, float]:
+def make_env(objectives: str | None, n_bins: int | None, normalize: dict[str, Any] | None) -> DummyVecEnv | VecNormalize:
+    def make() -> gym.Env:
+        env = gym.make(ENV_ID)
+        env = env if objectives is None else MultiObjectiveReward(env, objectives)
+        return Monitor(env if n_bins is None else MultiDiscreteToBox(env, n_bins))
+
+    env = DummyVecEnv([make])
+    return env if normalize is None else VecNormalize(env, **normalize)
+
+
+def evaluate(model: BaseAlgorithm, episodes: int, seed: int) -> dict[str, float]:
     """Greedy episodes on the standard env; returns the mean return and mean component sums per episode."""
-    components_env = MultiObjectiveReward(gym.make(ENV_ID), "[" + ",".join(COMPONENTS) + "]", scalar_reward="env")
-    env = MultiDiscreteToBox(components_env, model.q_net.n_bins)
+    env: gym.Env = MultiObjectiveReward(gym.make(ENV_ID), "[" + ",".join(COMPONENTS) + "]", scalar_reward="env")
+    if isinstance(model, BinnedDQN):
+        env = MultiDiscreteToBox(env, model.q_net.n_bins)
+    normalizer = model.get_vec_normalize_env()
     returns, sums, lengths = [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         done, total, components, length = False, 0.0, np.zeros(len(COMPONENTS)), 0
         while not done:
-            action, _ = model.predict(obs, deterministic=True)
+            action, _ = model.predict(obs if normalizer is None else normalizer.normalize_obs(obs), deterministic=True)
             obs, reward, terminated, truncated, info = env.step(action)
             total, components, length = total + reward, components + info["vector_reward"], length + 1
             done = terminated or truncated
@@ -55,15 +87,42 @@ def evaluate(model: BinnedDQN, episodes: int, seed: int) -> dict[str, float]:
     return result
 
 
+class EvaluationCurve(BaseCallback):
+    """Greedy evaluation every ``every`` steps; also records the training time spent (evaluations excluded)."""
+
+    def __init__(self, every: int, episodes: int, seed: int) -> None:
+        super().__init__()
+        self.every, self.episodes, self.seed = every, episodes, seed
+        self.points: list[dict[str, float]] = []
+        self._eval_seconds = 0.0
+
+    def _on_training_start(self) -> None:
+        self._start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            tic = time.perf_counter()
+            train_seconds = tic - self._start - self._eval_seconds
+            result = evaluate(self.model, self.episodes, self.seed)
+            self.points.append({"timesteps": self.num_timesteps, "train_seconds": train_seconds, **result})
+            self._eval_seconds += time.perf_counter() - tic
+            print(f"  [{self.num_timesteps}] return {result['return']:.1f} FWD {result['FWD']:.1f}", flush=True)
+        return True
+
+
 def run(config: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)
-    algo = LexDQN if config["algo"] == "lex_dqn" else BinnedDQN
-    hyperparams = {**ANT_HYPERPARAMS, **config["hyperparams"]}
+    hyperparams = {**(SAC_ZOO_HYPERPARAMS if config["algo"] == "sac" else ANT_HYPERPARAMS), **config["hyperparams"]}
+    n_bins = hyperparams.pop("n_bins", None)
+    normalize = _normalize_kwargs(hyperparams.pop("normalize", False))
+    env = make_env(config["objectives"], n_bins, normalize)
+    model = ALGOS[config["algo"]]("MlpPolicy", env, seed=config["seed"], **hyperparams)
+    curve = EvaluationCurve(config["eval_every"], 5, 20_000 + config["seed"])
     start = time.perf_counter()
-    model = algo("MlpPolicy", make_env(config["objectives"]), seed=config["seed"], **hyperparams)
-    model.learn(config["timesteps"])
-    train_seconds = time.perf_counter() - start
-    result = {**config, "train_seconds": train_seconds, **evaluate(model, config["eval_episodes"], 10_000 + config["seed"])}
+    model.learn(config["timesteps"], callback=curve)
+    train_seconds = time.perf_counter() - start - curve._eval_seconds
+    final = evaluate(model, config["eval_episodes"], 10_000 + config["seed"])
+    result = {**config, "train_seconds": train_seconds, **final, "curve": curve.points}
     out = Path(config["out"])
     out.mkdir(parents=True, exist_ok=True)
     name = f"{config['algo']}_{config['objectives'] or 'standard'}_{config['timesteps']}_{config['tag']}_s{config['seed']}"
@@ -78,11 +137,12 @@ def run(config: dict[str, Any]) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", choices=["binned_dqn", "lex_dqn"], default="binned_dqn")
+    parser.add_argument("--algo", choices=sorted(ALGOS), default="binned_dqn")
     parser.add_argument("--objectives", default=None, help="objective spec; default: the env's standard reward")
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--eval-every", type=int, default=50_000, help="steps between the curve's evaluations")
     parser.add_argument("--hyperparams", type=json.loads, default={}, help="JSON overrides of demo.ANT_HYPERPARAMS")
     parser.add_argument("--tag", default="default", help="names this configuration in the output files")
     parser.add_argument("--workers", type=int, default=2)
@@ -90,11 +150,13 @@ def main() -> None:
     args = parser.parse_args()
     if args.algo == "lex_dqn" and args.objectives is None:
         parser.error("--algo lex_dqn needs --objectives, e.g. '[5FWD,HLT,CST]'")
+    if args.algo == "sac" and args.objectives is not None:
+        parser.error("--algo sac trains on the standard reward only")
 
     configs = [
         dict(
             algo=args.algo, objectives=args.objectives, timesteps=args.timesteps, seed=seed, eval_episodes=args.eval_episodes,
-            hyperparams=args.hyperparams, tag=args.tag, out=args.out,
+            eval_every=args.eval_every, hyperparams=args.hyperparams, tag=args.tag, out=args.out,
         )
         for seed in args.seeds
     ]  # fmt: skip

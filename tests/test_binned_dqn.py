@@ -64,6 +64,8 @@ def test_env_errors():
         (dict(target_update_interval="step"), "target_update_interval"),
         (dict(exploration_decay=1.5), "exploration_decay"),
         (dict(exploration_initial_eps=-0.1), "exploration_initial_eps"),
+        (dict(n_steps=0), "n_steps"),
+        (dict(n_steps=2.0), "n_steps"),
     ],
 )
 def test_bad_options(kwargs, match):
@@ -77,6 +79,45 @@ def test_bias_free_layers():
     assert [layer.out_features for layer in linears] == [32, 16, 11]
     assert all(layer.bias is None for layer in linears)
     assert any(isinstance(m, th.nn.Tanh) for m in model.q_net.q_net)
+
+
+@pytest.mark.parametrize("bias", [True, False])
+def test_layer_norm_trunk(tmp_path, bias):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[32, 16], layer_norm=True, bias=bias))
+    kinds = [type(m).__name__ for m in model.q_net.q_net]
+    assert kinds == ["Linear", "LayerNorm", "ReLU", "Linear", "LayerNorm", "ReLU", "Linear"]
+    norms = [m for m in model.q_net.q_net if isinstance(m, th.nn.LayerNorm)]
+    assert all((norm.bias is not None) == bias for norm in norms)
+    # every hidden layer's features are normalised: zero mean, unit variance per sample
+    features = model.q_net.q_net[:2](th.rand(5, 3) * 100)
+    th.testing.assert_close(features.mean(-1), th.zeros(5), atol=1e-4, rtol=0)
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip")
+    assert loaded.policy.q_net_kwargs["layer_norm"] and isinstance(loaded.q_net.q_net[1], th.nn.LayerNorm)
+    # the default trunk has none
+    assert not any(isinstance(m, th.nn.LayerNorm) for m in BinnedDQN("MlpPolicy", "Pendulum-v1").q_net.modules())
+
+
+@pytest.mark.parametrize("per_dimension", [False, True])
+def test_per_dimension_exploration(per_dimension):
+    """Whole-action epsilon changes all 8 dimensions at once; per-dimension epsilon changes each one alone."""
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, per_dimension_exploration=per_dimension, seed=0, **SMALL)
+    obs = np.stack([model.observation_space.sample() for _ in range(4000)])
+    greedy, _ = model.predict(obs, deterministic=True)
+    model.exploration_rate = 0.3
+    np.random.seed(0)
+    changed = [np.flatnonzero(model.predict(o[None])[0][0] != g) for o, g in zip(obs, greedy, strict=True)]
+    changed_dims = np.array([len(c) for c in changed])
+    # a random bin equals the greedy one with probability 1/5: 0.3 * 4/5 = 24% of the dimensions change
+    assert changed_dims.mean() / 8 == pytest.approx(0.24, abs=0.02)
+    if per_dimension:
+        # dimensions change independently: a single changed dimension is the most common case
+        assert np.mean(changed_dims == 1) > 0.25 and np.mean(changed_dims >= 5) < 0.1
+    else:
+        # the whole action is resampled: when it is, most dimensions change together
+        assert np.mean(changed_dims == 1) < 0.01 and np.mean(changed_dims >= 5) > 0.2
+    model.exploration_rate = 0.0
+    np.testing.assert_array_equal(model.predict(obs)[0], greedy)
 
 
 @pytest.mark.parametrize("dim_combination", ["mean", "independent"])

@@ -3,7 +3,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -75,7 +75,7 @@ class VectorRewardReplayBuffer(ReplayBuffer):
         return samples._replace(rewards=samples.rewards.view(-1, self.n_objectives))
 
 
-class VectorRewardNStepReplayBuffer(VectorRewardReplayBuffer, NStepReplayBuffer):
+class VectorRewardNStepReplayBuffer(VectorRewardReplayBuffer):
     """
     :class:`VectorRewardReplayBuffer` with SB3's n-step returns (``NStepReplayBuffer``), one per objective: each
     sample's ``rewards`` row is ``sum_{i < m} gamma^i r_{t+i}`` of shape ``(n_objectives,)``, with ``m <= n_steps``
@@ -83,18 +83,22 @@ class VectorRewardNStepReplayBuffer(VectorRewardReplayBuffer, NStepReplayBuffer)
 
     :param n_steps: Number of steps to accumulate rewards for n-step returns
     :param gamma: Discount factor for future rewards
-    :param kwargs: the arguments of :class:`VectorRewardReplayBuffer`
+    :param kwargs: the arguments of :class:`VectorRewardReplayBuffer` (``optimize_memory_usage`` is not supported,
+        as in SB3's ``NStepReplayBuffer``)
     """
 
     def __init__(self, *args: Any, n_steps: int = 3, gamma: float = 0.99, **kwargs: Any) -> None:
         if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
             raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
-        super().__init__(*args, n_steps=n_steps, gamma=gamma, **kwargs)
+        super().__init__(*args, **kwargs)
+        if self.optimize_memory_usage:
+            raise NotImplementedError("n-step returns do not support optimize_memory_usage=True (nor does SB3's)")
+        self.n_steps, self.gamma = int(n_steps), gamma
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
         if env is not None and env.norm_reward:
             raise ValueError("VecNormalize(norm_reward=True) normalises a scalar reward; it cannot scale reward vectors")
-        # SB3's n-step sampling (NStepReplayBuffer._get_samples), with a trailing objective axis on the rewards
+        # SB3's NStepReplayBuffer._get_samples, with a trailing objective axis on the rewards
         env_indices = np.random.randint(0, self.n_envs, size=batch_inds.shape)
         # The transition before self.pos is not followed by its own episode's next step: treat it as truncated
         last_valid_index = self.pos - 1
