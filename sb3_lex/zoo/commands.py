@@ -1,0 +1,215 @@
+"""
+``sb3-lex train``, ``sb3-lex enjoy`` and ``sb3-lex record-video``: rl_zoo3's commands, with every one of their
+flags, after :func:`~sb3_lex.zoo.registration.register` has made ``binned_dqn`` and ``lex_dqn`` rl_zoo3 algorithms.
+
+- ``train`` reads ``zoo_hyperparams/<algo>.yml`` for the package's algorithms unless ``-conf`` names a file, runs
+  with :class:`~sb3_lex.zoo.experiment.LexExperimentManager` (checked hyperparameters, ``-i`` that continues),
+  and also takes ``--grid-point NAME`` (a point of ``zoo_hyperparams/grid_original.yml`` or of ``--grid FILE``)
+  with ``--budget episodes|timesteps``.
+- ``enjoy`` and ``record-video`` load off-policy models with a one-transition replay buffer (nothing is trained).
+  ``record-video`` renders with ``render_mode="rgb_array"``; MuJoCo envs need an offscreen GL:
+  ``MUJOCO_GL=egl`` (GPU) or ``MUJOCO_GL=osmesa`` (CPU).
+"""
+
+import argparse
+import functools
+import runpy
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+from rl_zoo3.utils import ALGOS
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+from sb3_lex.zoo.hyperparams_files import HYPERPARAMS_DIR, HyperparameterError
+from sb3_lex.zoo.registration import SB3_LEX_ALGOS, register
+
+
+@contextmanager
+def _patched(target: Any, name: str, value: Any) -> Iterator[None]:
+    original = getattr(target, name)
+    setattr(target, name, value)
+    try:
+        yield
+    finally:
+        setattr(target, name, original)
+
+
+@contextmanager
+def _argv(program: str, argv: Sequence[str]) -> Iterator[None]:
+    # rl_zoo3's commands parse sys.argv themselves
+    with _patched(sys, "argv", [program, *argv]):
+        yield
+
+
+def _option(argv: Sequence[str], *names: str) -> str | None:
+    """:return: the value of the last of ``names`` in ``argv`` (``--algo x`` or ``--algo=x``), None when absent"""
+    value = None
+    for i, arg in enumerate(argv):
+        for name in names:
+            if arg == name and i + 1 < len(argv):
+                value = argv[i + 1]
+            elif arg.startswith(name + "="):
+                value = arg.split("=", 1)[1]
+    return value
+
+
+def check_params_values(argv: Sequence[str]) -> None:
+    """
+    Evaluate the ``key:value`` items of ``-params`` / ``--hyperparams`` / ``--env-kwargs`` as rl_zoo3 will, so that
+    a malformed one is a clear error rather than a traceback from inside argparse.
+
+    :param argv: the command line
+    :raises HyperparameterError: naming the item and the flag
+    """
+    flag = None
+    for arg in argv:
+        if arg in ("-params", "--hyperparams", "--env-kwargs", "--eval-env-kwargs"):
+            flag = arg
+            continue
+        if arg.startswith("-") and not arg[1:2].isdigit():
+            flag = None
+        if flag is None:
+            continue
+        key, sep, value = arg.partition(":")
+        if not sep or not key:
+            raise HyperparameterError(f"{flag} item {arg!r} must be key:value, e.g. learning_rate:0.001")
+        try:
+            eval(value)  # rl_zoo3's StoreDict evaluates the value as Python
+        except Exception as error:
+            raise HyperparameterError(
+                f"{flag} {key}: the value {value!r} is not a Python expression ({type(error).__name__}: {error}); "
+                "quote strings, e.g. selection:\"'intersection'\""
+            ) from None
+
+
+def _grid_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--grid-point", default=None)
+    parser.add_argument("--grid", default=str(HYPERPARAMS_DIR / "grid_original.yml"))
+    parser.add_argument("--budget", default="episodes")
+    return parser
+
+
+TRAIN_HELP = """
+sb3-lex train: rl_zoo3's train with the package's algorithms (binned_dqn, lex_dqn) and SB3's.
+  Hyperparameters: zoo_hyperparams/<algo>.yml (or -conf FILE), overridden by -params key:value ...
+  -i PATH.zip continues that run: timestep count, schedules and TensorBoard curve go on; -n is the total budget.
+  --grid-point NAME [--grid FILE] [--budget episodes|timesteps]: train one point of the original grid
+    (list them with: sb3-lex grid).
+rl_zoo3's options follow.
+"""
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    """
+    ``sb3-lex train``: every flag of rl_zoo3's ``train`` (``--algo``, ``--env``, ``-n``, ``-conf``, ``-params``,
+    ``-i``, ``-optimize``, ...) plus ``--grid-point``/``--grid``/``--budget``.
+
+    :param argv: the arguments after ``train`` (None: ``sys.argv[1:]``)
+    :return: 0 on success
+    :raises HyperparameterError: for a bad hyperparameter file, entry or value, before anything is written
+    """
+    from rl_zoo3 import train as zoo_train
+
+    from sb3_lex.zoo.experiment import LexExperimentManager
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(arg in ("-h", "--help") for arg in argv):
+        print(TRAIN_HELP)
+    register()
+    grid_args, argv = _grid_parser().parse_known_args(argv)
+    check_params_values(argv)
+    grid_point = None
+    if grid_args.grid_point is not None:
+        from sb3_lex.zoo.grid import load_grid
+
+        points = {point.name: point for point in load_grid(grid_args.grid, budget=grid_args.budget)}
+        if grid_args.grid_point not in points:
+            raise HyperparameterError(
+                f"{grid_args.grid} has no point {grid_args.grid_point!r}; its points are listed by: "
+                f"sb3-lex grid {grid_args.grid}"
+            )
+        point = points[grid_args.grid_point]
+        for flag, value in (("--algo", point.algo), ("--env", point.env)):
+            given = _option(argv, flag)
+            if given is not None and given != value:
+                raise HyperparameterError(f"Grid point {point.name!r} is {flag} {value}, but the command gives {given}")
+            if given is None:
+                argv += [flag, value]
+        grid_point = (point.name, point.hyperparams)
+    algo = _option(argv, "--algo")
+    if algo in SB3_LEX_ALGOS and _option(argv, "-conf", "--conf-file") is None:
+        argv += ["-conf", str(HYPERPARAMS_DIR / f"{algo}.yml")]
+    manager = functools.partial(LexExperimentManager, grid_point=grid_point)
+    with _argv("sb3-lex train", argv), _patched(zoo_train, "ExperimentManager", manager):
+        zoo_train.train()
+    return 0
+
+
+class _ReplayLoader:
+    """
+    Stands for an off-policy algorithm class in ``ALGOS`` while a model is only replayed: ``load`` gives it a
+    one-transition replay buffer instead of allocating the run's ``buffer_size``.
+
+    :param algo_class: the algorithm class
+    """
+
+    def __init__(self, algo_class: type[OffPolicyAlgorithm]) -> None:
+        self.algo_class = algo_class
+        self.__name__ = algo_class.__name__
+
+    def load(self, path: str, **kwargs: Any) -> BaseAlgorithm:
+        """:return: ``algo_class.load(path, buffer_size=1, optimize_memory_usage=False, **kwargs)``"""
+        kwargs.setdefault("buffer_size", 1)
+        kwargs["optimize_memory_usage"] = False  # it needs a buffer of more than one transition
+        return self.algo_class.load(path, **kwargs)
+
+
+@contextmanager
+def _replay_algos() -> Iterator[None]:
+    register()
+    originals = dict(ALGOS)
+    for name, algo_class in originals.items():
+        if isinstance(algo_class, type) and issubclass(algo_class, OffPolicyAlgorithm):
+            ALGOS[name] = _ReplayLoader(algo_class)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        ALGOS.update(originals)
+
+
+def enjoy_main(argv: list[str] | None = None) -> int:
+    """
+    ``sb3-lex enjoy``: rl_zoo3's ``enjoy`` (every flag: ``--algo``, ``--env``, ``-f``, ``--exp-id``, ``--no-render``,
+    ``--load-best``, ``--load-checkpoint``, ``-n``, ...), loading off-policy models without their replay buffer.
+
+    :param argv: the arguments after ``enjoy`` (None: ``sys.argv[1:]``)
+    :return: 0 on success
+    """
+    from rl_zoo3 import enjoy as zoo_enjoy
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    check_params_values(argv)
+    with _replay_algos(), _argv("sb3-lex enjoy", argv):
+        zoo_enjoy.enjoy()
+    return 0
+
+
+def record_video_main(argv: list[str] | None = None) -> int:
+    """
+    ``sb3-lex record-video``: rl_zoo3's ``record_video`` (``--algo``, ``--env``, ``-f``, ``-o``, ``-n``,
+    ``--exp-id``, ``--load-best``, ...): an MP4 of the greedy agent in ``<run>/videos/`` (or ``-o``).
+    MuJoCo envs render offscreen with ``MUJOCO_GL=egl`` (GPU) or ``MUJOCO_GL=osmesa`` (CPU).
+
+    :param argv: the arguments after ``record-video`` (None: ``sys.argv[1:]``)
+    :return: 0 on success
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    check_params_values(argv)
+    with _replay_algos(), _argv("sb3-lex record-video", argv):
+        # rl_zoo3's record_video is a script (its code runs under ``if __name__ == "__main__"``)
+        runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=False)
+    return 0

@@ -1,0 +1,463 @@
+"""
+The experiment manager of ``sb3-lex train``: rl_zoo3's ``ExperimentManager`` with
+
+- hyperparameters checked before anything is written (unknown key, wrapper or callback: an error naming the key
+  and the file), and a run folder removed again when setting the run up fails, so nothing half-written is left;
+- ``-i`` that *continues* a run: the timestep count, the exploration and learning-rate schedules (in env steps of
+  the run's original plan), the episode count and the TensorBoard curve go on; the replay buffer and VecNormalize
+  statistics of a checkpoint are restored when they were saved (``--save-replay-buffer``); ``-n`` is then the
+  run's total budget, counting the steps already done;
+- TensorBoard events inside the run folder by default, and the run record ``run.json`` at its root;
+- ``n_bins`` in the Optuna search (a setting of the ``MultiDiscreteToBox`` env wrapper).
+"""
+
+import copy
+import inspect
+import os
+import re
+import shutil
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import optuna
+from rl_zoo3.callbacks import SaveVecNormalizeCallback
+from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import ALGOS, get_class_by_name
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_lex.common.callbacks import LexEvalCallback, ResumableCheckpointCallback, RunRecordCallback, resume_learning
+from sb3_lex.common.naming import make_run_record, write_run_record
+from sb3_lex.zoo.hyperparams_files import HyperparameterError
+from sb3_lex.zoo.samplers import N_BINS_APPLIES
+
+#: keys of an rl_zoo3 entry that are not constructor arguments (read by ExperimentManager itself)
+ZOO_KEYS = frozenset(
+    {
+        "n_timesteps",
+        "n_envs",
+        "normalize",
+        "normalize_kwargs",
+        "env_wrapper",
+        "vec_env_wrapper",
+        "callback",
+        "frame_stack",
+        "env_kwargs",
+        "monitor_kwargs",
+        "noise_type",
+        "noise_std",
+    }
+)
+#: constructor arguments the command sets itself
+COMMAND_KEYS = {"env": "--env", "seed": "--seed", "verbose": "--verbose", "device": "--device", "tensorboard_log": "-tb"}
+BOX_WRAPPER = "MultiDiscreteToBox"
+OBJECTIVES_WRAPPER = "MultiObjectiveReward"
+_CHECKPOINT = re.compile(r"(?P<prefix>.*)_(?P<steps>\d+)_steps\.zip")
+
+
+def constructor_parameters(algo_class: type) -> set[str]:
+    """
+    :param algo_class: an algorithm class
+    :return: the names its constructor accepts, following ``**kwargs`` to the base classes (LexDQN -> BinnedDQN)
+    """
+    names: set[str] = set()
+    for cls in algo_class.__mro__:
+        if "__init__" not in vars(cls):
+            continue
+        parameters = inspect.signature(cls.__init__).parameters.values()
+        names.update(p.name for p in parameters if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and p.name != "self")
+        if not any(p.kind == p.VAR_KEYWORD for p in parameters):
+            break
+    return names
+
+
+def wrapper_entries(spec: Any, key: str, source: str) -> list[tuple[str, dict[str, Any]]]:
+    """
+    :param spec: an ``env_wrapper`` / ``callback`` value: a name, ``{name: kwargs}``, or a list of them
+    :param key: the YAML key, for messages
+    :param source: where the value comes from, for messages
+    :return: ``(name, kwargs)`` per entry
+    """
+    entries = []
+    for item in spec if isinstance(spec, list) else [spec]:
+        if isinstance(item, str):
+            entries.append((item, {}))
+        elif isinstance(item, dict) and len(item) == 1:
+            name, kwargs = next(iter(item.items()))
+            if not isinstance(name, str) or not isinstance(kwargs, dict | None):
+                raise HyperparameterError(f"{source}: {key} entry {item!r} must be 'module.Class: {{kwarg: value}}'")
+            entries.append((name, kwargs or {}))
+        else:
+            raise HyperparameterError(
+                f"{source}: {key} entry {item!r} must be a class name or a one-key mapping 'module.Class: {{kwargs}}'"
+                " (check the indentation)"
+            )
+    return entries
+
+
+def _check_class(name: str, kwargs: dict[str, Any], key: str, source: str, first_argument: bool) -> type:
+    if "." not in name:
+        raise HyperparameterError(f"{source}: {key} {name!r} must be a full name such as 'sb3_lex.MultiDiscreteToBox'")
+    try:
+        cls = get_class_by_name(name)
+    except (ImportError, AttributeError) as error:
+        raise HyperparameterError(f"{source}: {key} {name!r} cannot be imported: {error}") from None
+    try:
+        signature = inspect.signature(cls)
+        signature.bind(None, **kwargs) if first_argument else signature.bind(**kwargs)
+    except TypeError as error:
+        raise HyperparameterError(f"{source}: {key} {name}{kwargs}: {error}") from None
+    except ValueError:  # no signature to check (a builtin)
+        pass
+    return cls
+
+
+def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> None:
+    """
+    Check an rl_zoo3 entry before anything is built: every key is an rl_zoo3 key or a constructor argument of the
+    algorithm, every wrapper and callback imports and takes its keyword arguments, ``policy_kwargs`` is a mapping.
+
+    :param algo: a key of rl_zoo3's ``ALGOS``
+    :param hyperparams: the entry (with the ``-params`` overrides)
+    :param source: where the entry comes from (file and env), for messages
+    :raises HyperparameterError: naming the offending key, what is allowed, and ``source``
+    """
+    allowed = constructor_parameters(ALGOS[algo]) - set(COMMAND_KEYS)
+    for key in hyperparams:
+        if key in COMMAND_KEYS:
+            raise HyperparameterError(f"{source}: {key!r} is set by the command ({COMMAND_KEYS[key]}), not by the YAML")
+        if key not in ZOO_KEYS and key not in allowed:
+            raise HyperparameterError(
+                f"{source}: unknown hyperparameter {key!r} for {algo} ({ALGOS[algo].__name__}); allowed: rl_zoo3's "
+                f"{sorted(ZOO_KEYS)} and the constructor's {sorted(allowed)}"
+            )
+    if "n_timesteps" not in hyperparams:
+        raise HyperparameterError(f"{source}: 'n_timesteps' is missing (the training budget in env steps)")
+    for key in ("env_wrapper", "vec_env_wrapper"):
+        if hyperparams.get(key) is not None:
+            for name, kwargs in wrapper_entries(hyperparams[key], key, source):
+                _check_class(name, kwargs, key, source, first_argument=True)
+    if hyperparams.get("callback") is not None:
+        for name, kwargs in wrapper_entries(hyperparams["callback"], "callback", source):
+            cls = _check_class(name, kwargs, "callback", source, first_argument=False)
+            if not (isinstance(cls, type) and issubclass(cls, BaseCallback)):
+                raise HyperparameterError(f"{source}: callback {name!r} is not an SB3 BaseCallback")
+    policy_kwargs = hyperparams.get("policy_kwargs")
+    if isinstance(policy_kwargs, str):
+        try:
+            policy_kwargs = eval(policy_kwargs, _EVAL_NAMESPACE)  # rl_zoo3 evaluates this string the same way
+        except Exception as error:
+            raise HyperparameterError(f"{source}: policy_kwargs {hyperparams['policy_kwargs']!r}: {error!r}") from None
+    if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
+        raise HyperparameterError(f"{source}: policy_kwargs must be a mapping, got {policy_kwargs!r}")
+
+
+def _eval_namespace() -> dict[str, Any]:
+    import torch as th
+    from torch import nn
+
+    return {"nn": nn, "th": th, "dict": dict}
+
+
+_EVAL_NAMESPACE = _eval_namespace()
+
+
+def with_n_bins(env_wrapper: Any, n_bins: int) -> list[Any]:
+    """
+    :param env_wrapper: an ``env_wrapper`` value with a ``MultiDiscreteToBox`` entry
+    :param n_bins: the bins per dimension to give it
+    :return: a copy with that entry's ``n_bins`` replaced
+    """
+    entries = []
+    for name, kwargs in wrapper_entries(env_wrapper, "env_wrapper", "env_wrapper"):
+        if name.rsplit(".", 1)[-1] == BOX_WRAPPER:
+            kwargs = {**kwargs, "n_bins": n_bins}
+        entries.append({name: kwargs} if kwargs else name)
+    return entries
+
+
+def wrapper_kwargs(env_wrapper: Any, class_name: str) -> dict[str, Any] | None:
+    """:return: the kwargs of the ``env_wrapper`` entry whose class is ``class_name``, None when there is none"""
+    if env_wrapper is None:
+        return None
+    for name, kwargs in wrapper_entries(env_wrapper, "env_wrapper", "env_wrapper"):
+        if name.rsplit(".", 1)[-1] == class_name:
+            return kwargs
+    return None
+
+
+class ContinuedSchedule:
+    """
+    A schedule of a run's original plan, evaluated at the absolute env step, for a continued run: SB3 evaluates
+    schedules at ``progress_remaining = 1 - num_timesteps / total_timesteps`` of the *current* ``learn`` call, so
+    after ``learn(..., reset_num_timesteps=False)`` a plain schedule would stretch over the new total.
+
+    :param schedule: the original schedule (a function of the progress remaining)
+    :param planned_timesteps: the original plan's total timesteps
+    :param total_timesteps: the total timesteps of the continued ``learn`` call
+    """
+
+    def __init__(self, schedule: Callable[[float], float], planned_timesteps: int, total_timesteps: int) -> None:
+        self.schedule = schedule
+        self.planned_timesteps = planned_timesteps
+        self.total_timesteps = total_timesteps
+
+    def __call__(self, progress_remaining: float) -> float:
+        step = (1.0 - progress_remaining) * self.total_timesteps
+        return self.schedule(max(0.0, 1.0 - step / self.planned_timesteps))
+
+    def __repr__(self) -> str:
+        return f"ContinuedSchedule({self.schedule!r}, planned_timesteps={self.planned_timesteps})"
+
+
+def continue_schedules(model: BaseAlgorithm, total_timesteps: int) -> None:
+    """
+    Make a loaded model's exploration and learning-rate schedules continue in env steps of its original plan
+    (kept as ``model.planned_timesteps`` across continuations).
+
+    :param model: a model loaded from a checkpoint or a finished run
+    :param total_timesteps: the run's new total budget (``num_timesteps`` included)
+    """
+    planned = getattr(model, "planned_timesteps", None) or model._total_timesteps or total_timesteps
+    model.planned_timesteps = int(planned)
+    for name in ("exploration_schedule", "lr_schedule"):
+        schedule = getattr(model, name, None)
+        if callable(schedule):
+            setattr(model, name, ContinuedSchedule(schedule, model.planned_timesteps, total_timesteps))
+
+
+class LexExperimentManager(ExperimentManager):
+    """
+    rl_zoo3's ``ExperimentManager`` for ``sb3-lex train`` (see the module's docstring).
+
+    :param args: the parsed command line (as rl_zoo3's)
+    :param grid_point: hyperparameters to use instead of the config file's entry (a grid point), with its name
+    :param kwargs: every argument of rl_zoo3's ``ExperimentManager``
+    """
+
+    def __init__(self, *args: Any, grid_point: tuple[str, dict[str, Any]] | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.grid_point = grid_point
+        self.source = f"{grid_point[0]!r} of {self.config}" if grid_point else f"{self.config} [{self.env_name.gym_id}]"
+        self.env_wrapper_spec: Any = None
+        self._trial: optuna.Trial | None = None
+        self._run_extra: dict[str, Any] = {}
+        if self.tensorboard_log is None and not self.optimize_hyperparameters:
+            # The contract of the package's runs: TensorBoard events inside the run folder
+            self.tensorboard_log = self.save_path
+
+    # --- reading and checking ------------------------------------------------------------------------------------
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        if self.grid_point is not None:
+            hyperparams = copy.deepcopy(self.grid_point[1])
+            hyperparams.update(self.custom_hyperparams or {})
+            if self.env_kwargs:
+                hyperparams["env_kwargs"] = self.env_kwargs
+            saved = dict(sorted(hyperparams.items()))
+        else:
+            if self.custom_hyperparams:
+                # -params keys are checked with the file's, but name their own source
+                check_hyperparams(
+                    self.algo, {"n_timesteps": 0, **self.custom_hyperparams}, f"-params of sb3-lex train --algo {self.algo}"
+                )
+            if not Path(self.config).is_file() and self.config.endswith((".yml", ".yaml")):
+                raise HyperparameterError(f"The hyperparameter file {self.config} does not exist")
+            hyperparams, saved = super().read_hyperparameters()
+        if self.storage and self.study_name and self.trial_id is not None:
+            n_bins = self.load_trial(self.storage, self.study_name, self.trial_id, convert=False).get("n_bins")
+            if n_bins is not None and wrapper_kwargs(hyperparams.get("env_wrapper"), BOX_WRAPPER) is not None:
+                hyperparams["env_wrapper"] = saved["env_wrapper"] = with_n_bins(hyperparams["env_wrapper"], n_bins)
+        check_hyperparams(self.algo, hyperparams, self.source)
+        return hyperparams, saved
+
+    def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], Any, Any, Any]:
+        self.env_wrapper_spec = copy.deepcopy(hyperparams.get("env_wrapper"))
+        self._run_extra = {"n_timesteps": self.n_timesteps if self.n_timesteps > 0 else hyperparams["n_timesteps"]}
+        return super()._preprocess_hyperparams(hyperparams)
+
+    # --- setting up, with nothing half-written left on failure ---------------------------------------------------
+    def setup_experiment(self) -> tuple[BaseAlgorithm, dict[str, Any]] | None:
+        created = [Path(path) for path in (self.log_path, self.save_path) if not Path(path).exists()]
+        try:
+            results = super().setup_experiment()
+            if results is None:  # -optimize: the trials write no run folder
+                shutil.rmtree(self.save_path, ignore_errors=True)
+            else:
+                record = self.run_record(results[0], results[1])
+                write_run_record(self.save_path, record)  # already at setup: the folder is never without it
+                self.callbacks.append(RunRecordCallback(self.save_path, record))  # rewritten at start, with HParams
+            return results
+        except BaseException as error:
+            for path in reversed(created):
+                if path == Path(self.save_path):
+                    shutil.rmtree(path, ignore_errors=True)
+                elif path.is_dir() and not any(path.iterdir()):
+                    path.rmdir()
+            if isinstance(error, HyperparameterError) or not isinstance(error, Exception):
+                raise
+            raise HyperparameterError(
+                f"Could not set up {self.algo} on {self.env_name.gym_id} with the hyperparameters of {self.source}: "
+                f"{type(error).__name__}: {error}"
+            ) from error
+
+    def create_callbacks(self) -> None:
+        """
+        rl_zoo3's callbacks, built from the package's: :class:`~sb3_lex.common.callbacks.ResumableCheckpointCallback`
+        (``--save-freq``; atomic files, with the VecNormalize statistics and, with ``--save-replay-buffer``, the
+        replay buffer, so that ``-i`` continues from a checkpoint) and :class:`~sb3_lex.common.callbacks.LexEvalCallback`
+        (``--eval-freq``; also the components, objectives and best model by the first objective for LexDQN).
+        """
+        if self.show_progress:
+            self.callbacks.append(ProgressBarCallback())
+        if self.save_freq > 0:
+            self.save_freq = max(self.save_freq // self.n_envs, 1)
+            self.callbacks.append(
+                ResumableCheckpointCallback(
+                    save_freq=self.save_freq,
+                    save_path=self.save_path,
+                    name_prefix="rl_model",
+                    save_replay_buffer=self.save_replay_buffer,
+                    save_vecnormalize=True,
+                    keep_replay_buffers=1,
+                    verbose=1,
+                )
+            )
+        if self.eval_freq > 0 and not self.optimize_hyperparameters:
+            self.eval_freq = max(self.eval_freq // self.n_envs, 1)
+            if self.verbose > 0:
+                print("Creating test environment")
+            self.callbacks.append(
+                LexEvalCallback(
+                    self.create_envs(self.n_eval_envs, eval_env=True),
+                    callback_on_new_best=SaveVecNormalizeCallback(save_freq=1, save_path=self.params_path),
+                    best_model_save_path=self.save_path,
+                    n_eval_episodes=self.n_eval_episodes,
+                    log_path=self.save_path,
+                    eval_freq=self.eval_freq,
+                    deterministic=self.deterministic_eval,
+                )
+            )
+
+    # --- continuing a run ----------------------------------------------------------------------------------------
+    def _checkpoint_companion(self, kind: str) -> Path | None:
+        match = _CHECKPOINT.fullmatch(self.trained_agent)
+        if match is None:
+            return None
+        path = Path(f"{match['prefix']}_{kind}_{match['steps']}_steps.pkl")
+        return path if path.is_file() else None
+
+    def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        stats = self._checkpoint_companion("vecnormalize") if self.continue_training else None
+        if stats is None:
+            return super()._maybe_normalize(env, eval_env)
+        print(f"Loading the checkpoint's VecNormalize stats {stats}")
+        env = VecNormalize.load(str(stats), env)
+        if eval_env:
+            env.training = False
+            env.norm_reward = False
+        return env
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
+        model = super()._load_pretrained_agent(hyperparams, env)
+        if self.n_timesteps <= model.num_timesteps:
+            raise HyperparameterError(
+                f"{self.trained_agent} has trained {model.num_timesteps} steps already; with -i, -n is the run's total "
+                f"budget (now {self.n_timesteps}): give -n larger than {model.num_timesteps}"
+            )
+        buffer = self._checkpoint_companion("replay_buffer")
+        if buffer is not None and hasattr(model, "load_replay_buffer"):
+            print(f"Loading the checkpoint's replay buffer {buffer}")
+            model.load_replay_buffer(buffer, truncate_last_traj=self.truncate_last_trajectory)
+        continue_schedules(model, self.n_timesteps)
+        self._run_extra.update(continued_from=os.path.abspath(self.trained_agent), continued_at=model.num_timesteps)
+        return model
+
+    def learn(self, model: BaseAlgorithm) -> None:
+        """
+        rl_zoo3's ``learn``, except that a continued run (``-i``) keeps its timestep count, schedules and
+        TensorBoard curve: ``learn(n_timesteps - num_timesteps, reset_num_timesteps=False)``.
+
+        :param model: the model of :meth:`setup_experiment`
+        """
+        if not self.continue_training:
+            super().learn(model)
+            return
+        kwargs: dict[str, Any] = {}
+        if self.log_interval > -1:
+            kwargs["log_interval"] = self.log_interval
+        elif self.log_interval < -1:
+            kwargs["log_interval"] = None
+        if self.callbacks:
+            kwargs["callback"] = self.callbacks
+        try:
+            resume_learning(model, self.n_timesteps, **kwargs)
+        except KeyboardInterrupt:
+            pass  # the model is saved, as rl_zoo3 does
+        finally:
+            if self.callbacks:
+                self.callbacks[0].on_training_end()
+            try:
+                assert model.env is not None
+                model.env.close()
+            except EOFError:
+                pass
+
+    # --- the run record ------------------------------------------------------------------------------------------
+    def run_record(self, model: BaseAlgorithm, saved_hyperparams: dict[str, Any]) -> dict[str, Any]:
+        """
+        The run record ``run.json``: label, tags, constructor arguments, budget, where a continued run came from.
+
+        :param model: the run's model
+        :param saved_hyperparams: the entry as read (before rl_zoo3 turns values into schedules and classes)
+        :return: the record (see :func:`sb3_lex.common.naming.make_run_record`)
+        """
+        constructor = {key: value for key, value in saved_hyperparams.items() if key not in ZOO_KEYS}
+        bins = wrapper_kwargs(self.env_wrapper_spec, BOX_WRAPPER)
+        if bins is not None and "n_bins" in bins:
+            constructor["n_bins"] = bins["n_bins"]
+        reward = wrapper_kwargs(self.env_wrapper_spec, OBJECTIVES_WRAPPER) or {}
+        objectives = None if reward.get("scalar_reward", "sum") == "env" else reward.get("objectives")
+        if objectives is None and getattr(model, "n_objectives", None):
+            # An env with its own reward vector (e.g. LexChoice-v0): its entries R0, R1, ...
+            objectives = "[" + ",".join(f"R{k}" for k in range(model.n_objectives)) + "]"
+        return make_run_record(
+            self.algo,
+            self.env_name.gym_id,
+            constructor,
+            objectives,
+            seed=self.seed,
+            **self._run_extra,
+            env_wrapper=self.env_wrapper_spec,
+            grid_point=self.grid_point[0] if self.grid_point else None,
+            config=None if self.grid_point else self.config,
+        )
+
+    # --- Optuna: n_bins is a setting of the env wrapper ----------------------------------------------------------
+    def objective(self, trial: optuna.Trial) -> float:
+        trial.set_user_attr(N_BINS_APPLIES, wrapper_kwargs(self.env_wrapper_spec, BOX_WRAPPER) is not None)
+        self._trial = trial
+        try:
+            return super().objective(trial)
+        finally:
+            self._trial = None
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        n_bins = None if self._trial is None else self._trial.params.get("n_bins")
+        if n_bins is None:
+            return super().create_envs(n_envs, eval_env, no_log)
+        with self._env_wrapper(with_n_bins(self.env_wrapper_spec, n_bins)):
+            return super().create_envs(n_envs, eval_env, no_log)
+
+    @contextmanager
+    def _env_wrapper(self, spec: Any) -> Iterator[None]:
+        from rl_zoo3.utils import get_wrapper_class
+
+        original = self.env_wrapper
+        self.env_wrapper = get_wrapper_class({"env_wrapper": spec})
+        try:
+            yield
+        finally:
+            self.env_wrapper = original

@@ -1,0 +1,72 @@
+# LexDQN hyperparameters in RL Zoo's format: `sb3-lex train --algo lex_dqn --env <id>` reads the entry of <id>.
+# Every key other than rl_zoo3's own (n_timesteps, n_envs, policy, normalize, env_wrapper, callback, env_kwargs,
+# policy_kwargs, ...) is a LexDQN constructor argument. MultiObjectiveReward gives the objectives, highest
+# priority first (info["vector_reward"], reward_space); MultiDiscreteToBox bins the Box actions (inside it).
+
+# Ant: the recipe tuned in benchmarks/RESULTS.md (sb3_lex.demo.ANT_HYPERPARAMS), LexDQN's default rules
+# (joint update, sequential selection), 27-dim observations as in the original study.
+Ant-v4: &ant
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  callback:
+    - sb3_lex.common.callbacks.RewardComponentsCallback
+  env_wrapper:
+    - sb3_lex.MultiObjectiveReward:
+        objectives: "[5FWD,HLT,CST]"
+    - sb3_lex.MultiDiscreteToBox:
+        n_bins: 5
+  learning_rate: !!float 3e-4
+  buffer_size: 200000
+  learning_starts: 5000
+  batch_size: 128
+  gamma: 0.99
+  train_freq: 4
+  target_update_interval: 2000
+  exploration_fraction: 0.2
+  exploration_final_eps: 0.05
+  slack: 0.01
+  policy_kwargs:
+    net_arch: [512, 128]
+
+Ant-v5:
+  <<: *ant
+  # Ant-v5 adds the 78 contact forces to its observations by default; the study used 27 dims
+  env_kwargs:
+    include_cfrc_ext_in_observation: false
+
+# Other MuJoCo locomotion envs: the Ant recipe, as a starting point (not tuned)
+HalfCheetah-v5: &cheetah
+  <<: *ant
+  env_wrapper:
+    - sb3_lex.MultiObjectiveReward:
+        objectives: "[FWD,CST]"
+    - sb3_lex.MultiDiscreteToBox:
+        n_bins: 5
+HalfCheetah-v4: *cheetah
+
+Hopper-v5: &hopper
+  <<: *ant
+  env_wrapper:
+    - sb3_lex.MultiObjectiveReward:
+        objectives: "[FWD,HLT,CST]"
+    - sb3_lex.MultiDiscreteToBox:
+        n_bins: 5
+Hopper-v4: *hopper
+Walker2d-v5: *hopper
+Walker2d-v4: *hopper
+
+# sb3_lex.common.envs.LexChoiceEnv (registered by sb3_lex.zoo): its own reward vector and reward_space, so no
+# wrapper; sb3_lex.common.envs.LEX_CHOICE_HYPERPARAMS, under which the default rules find the lexicographic optimum
+LexChoice-v0:
+  n_timesteps: 5000
+  policy: MlpPolicy
+  callback:
+    - sb3_lex.common.callbacks.RewardComponentsCallback
+  learning_rate: !!float 1e-3
+  learning_starts: 500
+  batch_size: 64
+  train_freq: 1
+  target_update_interval: 200
+  exploration_fraction: 0.3
+  policy_kwargs:
+    net_arch: [64]

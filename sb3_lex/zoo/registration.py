@@ -1,0 +1,36 @@
+"""
+Registration with rl_zoo3, which has no plug-in point for algorithms: its ``ALGOS`` dict (read when its parsers are
+built), ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER`` (read by ``-optimize`` and ``--trial-id``) are
+extended in place, as sbx does, and the package's small envs are registered with gymnasium.
+"""
+
+import gymnasium as gym
+from rl_zoo3 import hyperparams_opt
+from rl_zoo3.utils import ALGOS
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_lex.binned_dqn import BinnedDQN
+from sb3_lex.lex_dqn import LexDQN
+from sb3_lex.zoo import samplers
+
+#: the package's algorithms, by their rl_zoo3 name
+SB3_LEX_ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN}
+#: the package's small envs, by gymnasium id
+SB3_LEX_ENVS: dict[str, str] = {"LexChoice-v0": "sb3_lex.common.envs:LexChoiceEnv"}
+
+
+def register() -> None:
+    """
+    Make ``binned_dqn`` and ``lex_dqn`` rl_zoo3 algorithms (training, loading, ``-optimize``) and register the
+    package's envs (``LexChoice-v0``) with gymnasium. Idempotent.
+    """
+    ALGOS.update(SB3_LEX_ALGOS)
+    hyperparams_opt.HYPERPARAMS_SAMPLER.update(
+        binned_dqn=samplers.sample_binned_dqn_params, lex_dqn=samplers.sample_lex_dqn_params
+    )
+    hyperparams_opt.HYPERPARAMS_CONVERTER.update(
+        binned_dqn=samplers.convert_binned_dqn_params, lex_dqn=samplers.convert_lex_dqn_params
+    )
+    for env_id, entry_point in SB3_LEX_ENVS.items():
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point=entry_point)
