@@ -1,0 +1,100 @@
+import json
+import re
+
+import pytest
+
+from sb3_lex.common.naming import (
+    folder_name,
+    make_run_record,
+    model_tags,
+    read_run_record,
+    run_label,
+    write_run_record,
+)
+
+LEX = dict(n_bins=20, lex_update="threshold", loss_threshold=0.5, slack=0.01, selection="intersection",
+           batch_size=128, policy_kwargs=dict(net_arch=[512, 512]))  # fmt: skip
+
+
+def test_the_study_label():
+    assert run_label("lex_dqn", "Ant-v4", LEX, "[HLT,5FWD,CST]") == (
+        "Ant-v4 [LEX] [20S] [LT-5] [SL-01] [INT] | [HLT,5FWD,CST] [512,128]"
+    )
+    weighted = dict(n_bins=20, batch_size=64, target_update_interval="episode", exploration_schedule="episodic",
+                    policy_kwargs=dict(net_arch=[256, 256], bias=False))  # fmt: skip
+    assert run_label("binned_dqn", "Ant", weighted, "ORG+HLT") == "Ant [BIN] [EP] [EPS] [20S] [NOB] | [ORG] [HLT] [256,64]"
+    assert run_label("binned_dqn", "Ant-v4", {}) == "Ant-v4 [BIN] | [ENV] [64,32]"
+
+
+def test_the_label_is_a_pure_function_of_the_hyperparameters():
+    reordered = dict(reversed(list(LEX.items())))
+    label = run_label("lex_dqn", "Ant-v4", LEX, "[HLT,5FWD,CST]")
+    assert label == run_label("lex_dqn", "Ant-v4", reordered, "[HLT, 5FWD, CST]")
+    # a left-out argument labels as its default; an untagged one does not change the label
+    defaults = {"slack": 0.01, "batch_size": 32}
+    assert run_label("lex_dqn", "Ant-v4", {}, "[FWD]") == run_label("lex_dqn", "Ant-v4", defaults, "[FWD]")
+    assert run_label("lex_dqn", "Ant-v4", LEX, "[FWD]") == run_label("lex_dqn", "Ant-v4", {**LEX, "learning_rate": 1}, "[FWD]")
+
+
+@pytest.mark.parametrize(
+    "change, tag",
+    [
+        (dict(n_bins=11), "[11S]"),
+        (dict(loss_threshold=0.3), "[LT-3]"),
+        (dict(lex_update="joint"), "[SL-01] [INT]"),
+        (dict(slack=0.1), "[SL-1]"),
+        (dict(slack=0.0), "[SL0]"),
+        (dict(selection="sequential"), "[SL-01] |"),
+        (dict(batch_size=64), "[512,64]"),
+        (dict(policy_kwargs=dict(net_arch=[512, 128])), "[512-128,128]"),
+        (dict(policy_kwargs=dict(net_arch=[256, 256, 256])), "[256x3,128]"),
+        (dict(policy_kwargs=dict(net_arch=[512, 512], bias=False)), "[NOB]"),
+    ],
+)
+def test_the_label_changes_with_every_tagged_hyperparameter(change, tag):
+    base = run_label("lex_dqn", "Ant-v4", LEX, "[HLT,5FWD,CST]")
+    changed = run_label("lex_dqn", "Ant-v4", {**LEX, **change}, "[HLT,5FWD,CST]")
+    assert changed != base and tag in changed
+    assert run_label("lex_dqn", "Ant-v4", LEX, "[5FWD,HLT,CST]") != base  # the priority order is tagged
+
+
+def test_folder_names_are_safe_and_keep_labels_apart():
+    label = run_label("lex_dqn", "Ant-v4", LEX, "[HLT,5FWD,-0.5*CST]")
+    name = folder_name(label)
+    assert name == "Ant-v4_LEX_20S_LT-5_SL-01_INT__HLT,5FWD,-0.5CST_512,128"
+    assert re.fullmatch(r"[A-Za-z0-9.,+=_-]+", name)
+    other = folder_name(run_label("lex_dqn", "Ant-v4", {**LEX, "n_bins": 21}, "[HLT,5FWD,-0.5*CST]"))
+    assert other != name
+    long_a, long_b = "Env " + "[TAG] " * 60 + "| [A]", "Env " + "[TAG] " * 60 + "| [B]"
+    assert len(folder_name(long_a)) <= 150 and folder_name(long_a) != folder_name(long_b)
+    assert folder_name("../../etc") == "_....etc"  # no separator, not hidden
+    for bad in ("[]|[]", " / "):
+        with pytest.raises(ValueError, match="no character a folder name can keep"):
+            folder_name(bad)
+
+
+def test_bad_input_is_a_clear_error():
+    with pytest.raises(ValueError, match="algo must be an algorithm name"):
+        run_label("Lex DQN", "Ant-v4", {})
+    with pytest.raises(ValueError, match="env_id must be a non-empty string"):
+        run_label("lex_dqn", "", {}, "[FWD]")
+    with pytest.raises(ValueError, match="A lex_dqn run needs objectives"):
+        run_label("lex_dqn", "Ant-v4", {})
+    with pytest.raises(ValueError, match="A tagged number must be finite and >= 0"):
+        model_tags("lex_dqn", {"slack": -1.0})
+    with pytest.raises(ValueError, match="hyperparams must be a mapping"):
+        run_label("binned_dqn", "Ant-v4", [("n_bins", 3)])
+
+
+def test_the_run_record_round_trips_as_json(tmp_path):
+    hyperparams = {**LEX, "learning_rate": lambda progress: 1e-3 * progress, "replay_buffer_class": dict}
+    record = make_run_record("lex_dqn", "Ant-v4", hyperparams, "[HLT,5FWD,CST]", seed=4, n_timesteps=1000)
+    assert set(record) == {"label", "algo", "env", "seed", "objectives", "tags", "hyperparams", "n_timesteps"}
+    assert record["tags"] == {"model": ["LEX", "20S", "LT-5", "SL-01", "INT"], "reward": "[HLT,5FWD,CST]", "size": "[512,128]"}
+    assert record["hyperparams"]["replay_buffer_class"] == "builtins.dict"
+    assert "lambda" in record["hyperparams"]["learning_rate"]
+    assert make_run_record("binned_dqn", "Ant-v4", {}, "[5FWD,HLT]")["objectives"] == "5FWD+HLT"
+    write_run_record(tmp_path, record)
+    assert read_run_record(tmp_path) == json.loads(json.dumps(record)) and not list(tmp_path.glob("*.tmp"))
+    with pytest.raises(FileNotFoundError, match=r"has no run\.json"):
+        read_run_record(tmp_path / "elsewhere")
