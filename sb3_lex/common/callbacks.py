@@ -372,6 +372,10 @@ class ResumableCheckpointCallback(CheckpointCallback):
     renamed last, so a checkpoint whose zip exists is complete. Only the newest ``keep_replay_buffers`` replay buffers
     are kept (each can be large). A checkpoint is also written when training ends.
 
+    A checkpoint falls due every ``save_freq`` calls and is written at the start of the next rollout (after SB3 has
+    stored the step, updated the episode count and epsilon, and trained), so that everything in it belongs to the
+    same ``num_timesteps``: with ``train_freq=(1, "episode")`` checkpoints fall on episode ends.
+
     Files: ``<save_path>/<name_prefix>_<steps>_steps.zip``, ``<name_prefix>_replay_buffer_<steps>_steps.pkl``,
     ``<name_prefix>_vecnormalize_<steps>_steps.pkl``; :func:`latest_checkpoint` finds the newest.
 
@@ -401,6 +405,7 @@ class ResumableCheckpointCallback(CheckpointCallback):
         super().__init__(save_freq, save_path, name_prefix, save_replay_buffer, save_vecnormalize, verbose)
         self.keep_replay_buffers = keep_replay_buffers
         self._last_saved_step: int | None = None
+        self._due = False
 
     def save_checkpoint(self) -> Path:
         """
@@ -434,9 +439,16 @@ class ResumableCheckpointCallback(CheckpointCallback):
             os.remove(path)
 
     def _on_step(self) -> bool:
+        # SB3 calls back before it stores the step's transition and updates its counters and epsilon: the checkpoint
+        # waits for the next rollout's start, when the buffer, the episode count and epsilon all match num_timesteps
         if self.n_calls % self.save_freq == 0:
-            self.save_checkpoint()
+            self._due = True
         return True
+
+    def _on_rollout_start(self) -> None:
+        if self._due:
+            self._due = False
+            self.save_checkpoint()
 
     def _on_training_end(self) -> None:
         if self._last_saved_step != self.num_timesteps:

@@ -1,0 +1,146 @@
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+from tbparse import SummaryReader
+
+from sb3_lex import LexDQN, MultiObjectiveReward
+from sb3_lex.common.callbacks import (
+    LexEvalCallback,
+    ResumableCheckpointCallback,
+    latest_checkpoint,
+    load_checkpoint,
+    resume,
+    resume_learning,
+)
+from sb3_lex.common.envs import LexChoiceEnv
+from sb3_lex.test_phase import make_test_env
+
+TOTAL = 1200
+SETTINGS = dict(seed=0, learning_starts=100, train_freq=4, buffer_size=5000, exploration_fraction=1.0,
+                policy_kwargs=dict(net_arch=[32]))  # fmt: skip
+# Trains with a checkpoint every 200 steps; slowed down after 400 steps so that the test can kill it mid-run
+TRAINING = textwrap.dedent(
+    f"""
+    import sys, time
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+    from sb3_lex import LexDQN
+    from sb3_lex.common.callbacks import ResumableCheckpointCallback
+    from sb3_lex.common.envs import LexChoiceEnv
+
+    th.set_num_threads(1)
+
+    class SlowDown(BaseCallback):
+        def _on_step(self):
+            if self.num_timesteps > 400:
+                time.sleep(0.01)
+            return True
+
+    folder = sys.argv[1]
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), tensorboard_log=folder, **{SETTINGS!r})
+    checkpoints = ResumableCheckpointCallback(save_freq=200, save_path=folder + "/checkpoints")
+    model.learn({TOTAL}, callback=[checkpoints, SlowDown()], log_interval=4)
+    """
+)
+
+
+class Probe(BaseCallback):
+    """The counters at the first step after (re)starting."""
+
+    def _on_training_start(self) -> None:
+        self.first = None
+
+    def _on_step(self) -> bool:
+        if self.first is None:
+            self.first = (self.num_timesteps, self.model._episode_num, self.model.exploration_rate)
+        return True
+
+
+def test_a_run_killed_with_sigkill_resumes_its_counters_schedule_and_curves(tmp_path, one_thread):
+    folder = str(tmp_path)
+    environment = {**os.environ, "OMP_NUM_THREADS": "1"}
+    process = subprocess.Popen([sys.executable, "-c", TRAINING, folder], env=environment)
+    try:
+        deadline = time.monotonic() + 180
+        while not os.path.exists(f"{folder}/checkpoints/model_400_steps.zip"):
+            assert process.poll() is None, "the training process ended before its checkpoint at 400 steps"
+            assert time.monotonic() < deadline, "no checkpoint at 400 steps within 180 s"
+            time.sleep(0.05)
+        process.send_signal(signal.SIGKILL)
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == -signal.SIGKILL
+
+    checkpoint = latest_checkpoint(folder)
+    step = checkpoint.num_timesteps
+    assert 400 <= step < TOTAL and step % 200 == 0 and checkpoint.replay_buffer_path is not None
+    model = load_checkpoint(checkpoint, LexDQN, DummyVecEnv([LexChoiceEnv]))
+    schedule = LinearSchedule(1.0, 0.05, 1.0)
+    assert model.num_timesteps == step and model.replay_buffer.size() == step
+    assert model._episode_num == model._finished_episodes == step // 5
+    assert model.exploration_rate == pytest.approx(schedule(1 - step / TOTAL))
+
+    probe = Probe()
+    resume_learning(model, TOTAL, callback=probe, log_interval=4)
+    # the first step after resuming continues the count, the episodes and epsilon (SB3 updates it after callbacks)
+    assert probe.first == (step + 1, step // 5, pytest.approx(schedule(1 - step / TOTAL)))
+    assert model.num_timesteps == TOTAL and model._episode_num == model._finished_episodes == TOTAL // 5
+    assert model.exploration_rate == pytest.approx(0.05)
+
+    # one TensorBoard run, its curve unbroken: epsilon at every logged step is the schedule of the whole run
+    assert sorted(os.listdir(folder)) == ["LexDQN_1", "checkpoints"]
+    frame = SummaryReader(folder, extra_columns={"dir_name"}).scalars
+    epsilon = frame[frame["tag"] == "rollout/exploration_rate"]
+    assert set(epsilon["dir_name"]) == {"LexDQN_1"} and epsilon["step"].max() == TOTAL
+    expected = [schedule(1 - s / TOTAL) for s in epsilon["step"]]
+    np.testing.assert_allclose(epsilon["value"], expected, rtol=1e-5)
+    steps = epsilon["step"].to_numpy()
+    assert np.all(np.diff(steps[steps <= step]) > 0) and (steps > step).sum() >= 10  # both parts of the run
+
+
+def test_episodic_epsilon_vecnormalize_and_evaluations_continue(tmp_path, one_thread):
+    def training_env() -> VecNormalize:
+        return VecNormalize(DummyVecEnv([lambda: MultiObjectiveReward(LexChoiceEnv(), "[R0,R1]")]), norm_reward=False)
+
+    def evaluation() -> LexEvalCallback:
+        eval_env = VecNormalize(DummyVecEnv([lambda: make_test_env(LexChoiceEnv(), "[R0,R1]")]), training=False,
+                                norm_reward=False)  # fmt: skip
+        return LexEvalCallback(eval_env, n_eval_episodes=2, eval_freq=150, log_path=str(tmp_path),
+                               best_model_save_path=str(tmp_path), verbose=0)  # fmt: skip
+
+    episodic = dict(exploration_schedule="episodic", exploration_initial_eps=0.9, exploration_final_eps=0.0,
+                    exploration_decay=0.99, exploration_warmup_episodes=10)  # fmt: skip
+    model = LexDQN("MlpPolicy", training_env(), **{**SETTINGS, **episodic})
+    checkpoints = str(tmp_path / "checkpoints")
+    model.learn(400, callback=[ResumableCheckpointCallback(200, checkpoints), evaluation()])
+    # as if killed between 200 and 400 steps: the checkpoint at 400 was never written
+    for path in (tmp_path / "checkpoints").glob("*_400_steps.*"):
+        path.unlink()
+    checkpoint = latest_checkpoint(tmp_path)
+    assert checkpoint.num_timesteps == 200 and checkpoint.vecnormalize_path is not None
+    with open(checkpoint.vecnormalize_path, "rb") as file:
+        saved_statistics = pickle.load(file).obs_rms
+
+    model = resume(checkpoint, LexDQN, training_env(), 600, callback=evaluation())
+    assert model._finished_episodes == 120
+    assert model.exploration_rate == pytest.approx(0.9 * 0.99 ** (120 - 10))
+    statistics = model.get_vec_normalize_env().obs_rms
+    assert statistics.count > saved_statistics.count + 350  # continued from the saved statistics, not from zero
+    # evaluations: the one made before the checkpoint is kept, the one after it (lost with the kill) is dropped
+    assert np.load(tmp_path / "evaluations.npz")["timesteps"].tolist() == [150, 350, 500]
+
+    with pytest.raises(ValueError, match="total_timesteps=600 but the model has already made 600 steps"):
+        resume_learning(model, 600)
+    with pytest.raises(FileNotFoundError, match="No checkpoint"):
+        load_checkpoint(tmp_path / "nowhere", LexDQN, training_env())
