@@ -4,19 +4,16 @@ built), ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER`` (read by ``-optimi
 extended in place, as sbx does, and the package's small envs are registered with gymnasium.
 """
 
-import gymnasium as gym
 from rl_zoo3 import hyperparams_opt
 from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_lex.binned_dqn import BinnedDQN
 from sb3_lex.lex_dqn import LexDQN
-from sb3_lex.zoo import samplers
+from sb3_lex.zoo import register_envs, samplers
 
 #: the package's algorithms, by their rl_zoo3 name
 SB3_LEX_ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN}
-#: the package's small envs, by gymnasium id
-SB3_LEX_ENVS: dict[str, str] = {"LexChoice-v0": "sb3_lex.common.envs:LexChoiceEnv"}
 
 
 def register() -> None:
@@ -31,6 +28,4 @@ def register() -> None:
     hyperparams_opt.HYPERPARAMS_CONVERTER.update(
         binned_dqn=samplers.convert_binned_dqn_params, lex_dqn=samplers.convert_lex_dqn_params
     )
-    for env_id, entry_point in SB3_LEX_ENVS.items():
-        if env_id not in gym.registry:
-            gym.register(env_id, entry_point=entry_point)
+    register_envs()

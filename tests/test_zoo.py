@@ -1,0 +1,281 @@
+"""RL Zoo integration: the commands (in-process), the YAML files, the original grid, -i, -optimize, bad input."""
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+import yaml
+from tbparse import SummaryReader
+
+from sb3_lex import BinnedDQN, LexDQN
+from sb3_lex.common.envs import LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.zoo import HYPERPARAMS_DIR, HyperparameterError, load_hyperparams
+from sb3_lex.zoo.commands import _ReplayLoader, enjoy_main, record_video_main, train_main
+from sb3_lex.zoo.experiment import LexExperimentManager, continue_schedules
+from sb3_lex.zoo.grid import load_grid, merge
+from sb3_lex.zoo.registration import register
+from sb3_lex.zoo.samplers import sample_binned_dqn_params, sample_lex_dqn_params
+
+REPO = Path(__file__).resolve().parents[1]
+FAST = ["--eval-episodes", "2", "--num-threads", "1", "--verbose", "0"]
+
+
+def scalars(run: Path) -> dict[str, "np.ndarray"]:
+    frame = SummaryReader(str(run)).scalars
+    return {tag: frame[frame.tag == tag].sort_values("step")[["step", "value"]].to_numpy() for tag in frame.tag.unique()}
+
+
+def only_run(folder: Path) -> Path:
+    runs = sorted(p for p in folder.iterdir() if p.is_dir())
+    assert len(runs) == 1, runs
+    return runs[0]
+
+
+@pytest.fixture(scope="module")
+def lex_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A LexDQN run on LexChoice-v0 (1000 steps, checkpoint at 500 with its replay buffer), then one continued from it."""
+    logs = tmp_path_factory.mktemp("logs")
+    common = ["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(logs), "--seed", "3", *FAST]
+    # exploration over the whole run, so that epsilon is still moving at the checkpoint
+    params = ["-params", "exploration_fraction:1.0", "learning_starts:200"]
+    train_main([*common, "-n", "1000", "--save-freq", "500", "--eval-freq", "500", "--save-replay-buffer", *params])
+    checkpoint = logs / "lex_dqn" / "LexChoice-v0_1" / "rl_model_500_steps.zip"
+    train_main([*common, "-n", "1000", "--eval-freq", "-1", "--save-replay-buffer", "-i", str(checkpoint), *params])
+    return logs / "lex_dqn"
+
+
+def test_lex_run_layout_record_and_keys(lex_runs: Path) -> None:
+    run = lex_runs / "LexChoice-v0_1"
+    for name in ("LexChoice-v0.zip", "best_model.zip", "evaluations.npz", "LexChoice-v0/config.yml", "run.json"):
+        assert (run / name).is_file(), name
+    record = json.loads((run / "run.json").read_text())
+    assert record["label"] == "LexChoice-v0 [LEX] [SL-01] | [R0,R1] [64x1,64]"
+    assert record["algo"] == "lex_dqn" and record["seed"] == 3 and record["hyperparams"]["exploration_fraction"] == 1.0
+    keys = scalars(run)
+    # RewardComponentsCallback (from the YAML's callback:) and LexEvalCallback (--eval-freq)
+    for key in ("episode/obj1", "episode/obj2", "rollout/ep_obj1_mean", "episode/loss_obj1", "eval/mean_obj1"):
+        assert key in keys, sorted(keys)
+    assert len(keys["episode/obj1"]) == 200  # one value per 5-step episode
+
+
+def test_enjoy_replays_without_a_replay_buffer(lex_runs: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    enjoy_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(lex_runs.parent), "--exp-id", "1", "--no-render",
+                "-n", "50"])  # fmt: skip
+    episodes = re.findall(r"Episode Reward: ([-\d.]+)", capsys.readouterr().out)
+    assert len(episodes) == 10
+    model = _ReplayLoader(LexDQN).load(str(lex_runs / "LexChoice-v0_1" / "LexChoice-v0.zip"))
+    assert model.replay_buffer.buffer_size == 1 and model.buffer_size == 1
+    # the replayed agent is the trained one: it picks the lexicographic bins far more often than chance (1 in 5)
+    share, _ = evaluate_lex_choice(model, episodes=20)
+    assert share > 0.4
+
+
+def test_continue_keeps_the_count_epsilon_and_buffer(lex_runs: Path) -> None:
+    first, continued = lex_runs / "LexChoice-v0_1", lex_runs / "LexChoice-v0_2"
+    model = LexDQN.load(continued / "LexChoice-v0.zip")
+    # 100 episodes before the checkpoint and 100 after (a restart would count 100). The checkpoint is written at the
+    # step that ends episode 100, before SB3 stores that step's transition, so it may count 99
+    assert model.num_timesteps == 1000 and model._finished_episodes in (199, 200)
+    record = json.loads((continued / "run.json").read_text())
+    assert record["continued_at"] == 500 and record["continued_from"].endswith("rl_model_500_steps.zip")
+    before, after = scalars(first)["rollout/exploration_rate"], scalars(continued)["rollout/exploration_rate"]
+    assert after[0, 0] > 500 and after[-1, 0] == 1000  # the TensorBoard curve goes on from the checkpoint
+    # epsilon follows the original schedule, not a restarted one (which would be back near 1.0 after 500 steps)
+    expected = 1.0 - 0.95 * after[:, 0] / 1000
+    np.testing.assert_allclose(after[:, 1], expected, atol=0.02)
+    assert after[0, 1] < before[before[:, 0] <= 500][-1, 1] + 0.02
+    # the checkpoint's replay buffer came along: its ~500 transitions + 500 new ones (a fresh buffer would hold 500)
+    model.load_replay_buffer(continued / "replay_buffer.pkl")
+    assert model.replay_buffer.pos in (999, 1000)
+
+
+def test_continue_needs_a_larger_budget(lex_runs: Path, tmp_path: Path) -> None:
+    final = lex_runs / "LexChoice-v0_1" / "LexChoice-v0.zip"
+    with pytest.raises(HyperparameterError, match=r"trained 1000 steps already.*-n larger than 1000"):
+        train_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(tmp_path), "-n", "1000", "-i", str(final),
+                    *FAST])  # fmt: skip
+    assert not any((tmp_path / "lex_dqn").iterdir())  # nothing half-written
+
+
+def test_continued_schedule_extends_in_absolute_steps() -> None:
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), exploration_fraction=0.5, learning_starts=0)
+    model._total_timesteps = 1000  # as saved by a finished 1000-step run
+    base = model.exploration_schedule
+    continue_schedules(model, total_timesteps=3000)
+    # SB3 evaluates it at the progress of the 3000-step learn call; the value is the original plan's at that step
+    for step in (0, 250, 500, 2000):
+        assert model.exploration_schedule(1 - step / 3000) == pytest.approx(base(max(0.0, 1 - step / 1000)))
+    assert model.planned_timesteps == 1000
+
+
+def test_binned_train_enjoy_record_video(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    common = ["--algo", "binned_dqn", "--env", "Pendulum-v1", "-f", str(tmp_path)]
+    train_main([*common, "-n", "400", "--eval-freq", "-1", "--seed", "0", *FAST])
+    run = only_run(tmp_path / "binned_dqn")
+    model = BinnedDQN.load(run / "Pendulum-v1.zip")
+    assert model.num_timesteps == 400 and model.action_space.nvec.tolist() == [5]  # MultiDiscreteToBox(n_bins=5)
+    assert json.loads((run / "run.json").read_text())["label"] == "Pendulum-v1 [BIN] [5S] | [ENV] [64,64]"
+    enjoy_main([*common, "--no-render", "-n", "200"])
+    assert "Episode Reward" in capsys.readouterr().out
+    record_video_main([*common, "-n", "30", "-o", str(tmp_path / "videos")])
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+    assert videos[0].read_bytes()[4:8] == b"ftyp"  # an MP4 container
+
+
+def test_optimize_two_trials_in_a_journal(tmp_path: Path) -> None:
+    storage = tmp_path / "study.log"
+    train_main(["--algo", "binned_dqn", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-n", "300", "-optimize",
+                "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "1", "--sampler", "random", "--pruner",
+                "none", "--storage", str(storage), "--study-name", "pendulum", "--no-optim-plots", "--seed", "1",
+                "--num-threads", "1", "--verbose", "0"])  # fmt: skip
+    backend = optuna.storages.journal.JournalFileBackend(str(storage))
+    study = optuna.load_study(study_name="pendulum", storage=optuna.storages.JournalStorage(backend))
+    trials = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
+    assert len(trials) == 2
+    for trial in trials:
+        assert trial.params["n_bins"] in (3, 5, 7, 11, 21) and -2000 < trial.value < 0  # Pendulum returns
+    # the trials leave no run folder behind, only rl_zoo3's report
+    assert [p.suffix for p in sorted((tmp_path / "logs" / "binned_dqn").iterdir())] == [".csv", ".pkl"]
+
+
+def test_samplers_give_constructor_arguments() -> None:
+    params = dict(learning_rate=1e-3, gamma=0.99, batch_size=64, train_freq=4, target_update_interval=500,
+                  exploration_fraction=0.2, exploration_final_eps=0.05, net_arch="funnel", activation_fn="tanh",
+                  lex_update="threshold", loss_threshold=0.3, selection="intersection", slack=0.02)  # fmt: skip
+    hyperparams = sample_lex_dqn_params(optuna.trial.FixedTrial(params), 0, 1, {})
+    model = LexDQN("MlpPolicy", "LexChoice-v0", **hyperparams)
+    assert (model.lex_update, model.loss_threshold, model.selection, model.slack) == ("threshold", 0.3, "intersection", 0.02)
+    assert model.gradient_steps == 4 and hyperparams["policy_kwargs"]["net_arch"] == [512, 128]
+    binned = {key: params[key] for key in list(params)[:9]}
+    assert "n_bins" not in sample_binned_dqn_params(optuna.trial.FixedTrial({**binned, "n_bins": 7}), 0, 1, {})
+
+
+def make_manager(algo: str, env_id: str, log_folder: Path, **kwargs: object) -> LexExperimentManager:
+    args = argparse.Namespace(algo=algo, env=env_id)
+    config = str(HYPERPARAMS_DIR / f"{algo}.yml")
+    return LexExperimentManager(args, algo, env_id, str(log_folder), eval_freq=-1, config=config, verbose=0, **kwargs)
+
+
+def test_every_yaml_entry_builds(tmp_path: Path) -> None:
+    register()
+    for algo in ("binned_dqn", "lex_dqn"):
+        for env_id in yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text()):
+            manager = make_manager(algo, env_id, tmp_path, hyperparams={"buffer_size": 100})
+            model, _ = manager.setup_experiment()
+            assert model.get_env().observation_space.shape != (105,)  # 27 dims on Ant-v5 as in the study
+            if algo == "lex_dqn":
+                assert model.n_objectives == model.get_env().get_attr("reward_space")[0].shape[0]
+            model.get_env().close()
+
+
+def test_the_original_grid(tmp_path: Path) -> None:
+    register()
+    points = load_grid()
+    groups = [point.group for point in points]
+    assert (groups.count("baseline"), groups.count("lex_original"), groups.count("lex_default")) == (12, 20, 10)
+    labels = set()
+    for point in points:
+        manager = make_manager(point.algo, point.env, tmp_path, hyperparams={"buffer_size": 100},
+                               grid_point=(point.name, point.hyperparams))  # fmt: skip
+        model, _ = manager.setup_experiment()
+        assert model.q_net.action_dims == 8 and model.q_net.n_bins == 20 and model.get_env().observation_space.shape == (27,)
+        labels.add(json.loads(Path(manager.save_path, "run.json").read_text())["label"])
+        model.get_env().close()
+    assert len(labels) == 42
+    assert "Ant-v4 [LEX] [EP] [EPS] [20S] [LT-5] [SL-01] [INT] | [HLT,5FWD,CST] [512,128]" in labels
+    assert "Ant-v4 [BIN] [EP] [EPS] [20S] [NOB] | [ORG] [HLT] [256,64]" in labels
+    episodes = points[0].hyperparams["callback"][-1]
+    assert episodes == {"stable_baselines3.common.callbacks.StopTrainingOnMaxEpisodes": {"max_episodes": 1000}}
+    assert points[0].test_episodes == 200
+    assert load_grid(budget="timesteps")[0].hyperparams["n_timesteps"] == 300_000
+
+
+def test_grid_merge_rules() -> None:
+    base = {"env_wrapper": [{"a.W": {"x": 1}}, {"a.B": {"n": 20}}], "policy_kwargs": {"net_arch": [8]}, "lr": 1}
+    merged = merge(base, {"env_wrapper": [{"a.W": {"y": 2}}, "a.C"], "policy_kwargs": {"bias": False}, "lr": 2})
+    assert merged == {"env_wrapper": [{"a.W": {"x": 1, "y": 2}}, {"a.B": {"n": 20}}, "a.C"],
+                      "policy_kwargs": {"net_arch": [8], "bias": False}, "lr": 2}  # fmt: skip
+    assert base["env_wrapper"][0] == {"a.W": {"x": 1}}  # unchanged
+
+
+def test_grid_point_through_train(tmp_path: Path) -> None:
+    with pytest.raises(HyperparameterError, match="has no point 'nope'"):
+        train_main(["--grid-point", "nope", "-f", str(tmp_path)])
+    point = load_grid()[0]
+    with pytest.raises(HyperparameterError, match="is --algo binned_dqn, but the command gives lex_dqn"):
+        train_main(["--grid-point", point.name, "--algo", "lex_dqn", "-f", str(tmp_path)])
+
+
+def bad_yaml(tmp_path: Path, **changes: object) -> Path:
+    entry = load_hyperparams("binned_dqn", "Pendulum-v1")
+    entry.update(changes)
+    path = tmp_path / "bad.yml"
+    path.write_text(yaml.safe_dump({"Pendulum-v1": entry}))
+    return path
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"env_wrapper": ["sb3_lex.NoSuchWrapper"]}, r"env_wrapper 'sb3_lex.NoSuchWrapper' cannot be imported"),
+        ({"env_wrapper": [{"sb3_lex.MultiDiscreteToBox": {"bins": 5}}]}, r"env_wrapper sb3_lex.MultiDiscreteToBox.*'bins'"),
+        ({"learning_rat": 0.1}, r"unknown hyperparameter 'learning_rat' for binned_dqn"),
+        ({"callback": ["sb3_lex.common.callbacks.NoSuchCallback"]}, r"callback 'sb3_lex.common.callbacks.NoSuch"),
+        # a value the constructor rejects: found when the model is built, after the run folder was made
+        ({"exploration_schedule": "cosine"}, r"exploration_schedule must be one of"),
+        ({"env_wrapper": [{"sb3_lex.MultiDiscreteToBox": {"n_bins": 1}}]}, r"n_bins must be an int >= 2"),
+    ],
+)
+def test_bad_yaml_is_a_clear_error_and_leaves_nothing(tmp_path: Path, changes: dict, message: str) -> None:
+    path = bad_yaml(tmp_path, **changes)
+    logs = tmp_path / "logs"
+    with pytest.raises(HyperparameterError, match=message) as error:
+        train_main(["--algo", "binned_dqn", "--env", "Pendulum-v1", "-conf", str(path), "-f", str(logs), *FAST])
+    assert str(path) in str(error.value)
+    assert not logs.exists() or not any(logs.rglob("*"))
+
+
+def test_bad_params_value(tmp_path: Path) -> None:
+    with pytest.raises(HyperparameterError, match=r"-params learning_rate: the value '1e-3x' is not a Python"):
+        train_main(["--algo", "binned_dqn", "--env", "Pendulum-v1", "-f", str(tmp_path), "-params", "learning_rate:1e-3x"])
+    with pytest.raises(HyperparameterError, match=r"-params of sb3-lex train.*unknown hyperparameter 'nbins'"):
+        train_main(["--algo", "binned_dqn", "--env", "Pendulum-v1", "-f", str(tmp_path), "-params", "nbins:3", *FAST])
+    assert not any(tmp_path.rglob("*.zip"))
+
+
+def test_yaml_files_ship_in_a_non_editable_install(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A wheel built from a copy of the sources, unpacked in a folder of its own, finds the YAML files."""
+    from setuptools import build_meta
+
+    source = tmp_path / "source"
+    source.mkdir()
+    for name in ("setup.cfg", "pyproject.toml", "README.md"):
+        shutil.copy(REPO / name, source / name)
+    shutil.copytree(REPO / "sb3_lex", source / "sb3_lex", ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.chdir(source)
+    wheel = tmp_path / build_meta.build_wheel(str(tmp_path))
+    target = tmp_path / "installed"
+    with zipfile.ZipFile(wheel) as archive:
+        assert "sb3_lex/zoo/hyperparams/grid_original.yml" in archive.namelist()
+        archive.extractall(target)  # what installing a pure-Python wheel does
+    check = (
+        "import sb3_lex.zoo as zoo; from sb3_lex.zoo.grid import load_grid; "
+        "print(zoo.__file__); print(zoo.load_hyperparams('lex_dqn', 'Ant-v4')['env_wrapper']); print(len(load_grid()))"
+    )
+    # -S: no site processing, so the editable install of the working tree is not on the path; its dependencies are
+    path = os.pathsep.join([str(target), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]])
+    result = subprocess.run([sys.executable, "-S", "-c", check], env={**os.environ, "PYTHONPATH": path},
+                            capture_output=True, text=True, check=True, cwd=tmp_path)  # fmt: skip
+    location, wrappers, n_points = result.stdout.splitlines()
+    assert location.startswith(str(target)) and "MultiObjectiveReward" in wrappers and n_points == "42"
