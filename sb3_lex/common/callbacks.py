@@ -26,9 +26,10 @@ from typing import Any, TypeVar
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
-from stable_baselines3.common.logger import HParam, Logger, TensorBoardOutputFormat
+from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from torch.utils.tensorboard.summary import hparams
 
 from sb3_lex.common.naming import flat_hparams, write_run_record
 from sb3_lex.common.wrappers import INACTIVE_TERMINATION, InactivityTermination
@@ -480,11 +481,13 @@ class RunRecordCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         write_run_record(self.run_folder, self.record)
-        if self.model.num_timesteps == 0 and tensorboard_writer(self.logger) is not None:
-            hparams = {"label": self.record.get("label", ""), **flat_hparams(self.record.get("hyperparams", {}))}
-            hparam = HParam(hparams, {metric: 0.0 for metric in self.metrics})
-            self.logger.record("hparams", hparam, exclude=("stdout", "log", "json", "csv"))
-            self.logger.dump(0)
+        writer = tensorboard_writer(self.logger)
+        if self.model.num_timesteps == 0 and writer is not None:
+            hparam_dict = {"label": self.record.get("label", ""), **flat_hparams(self.record.get("hyperparams", {}))}
+            # as SB3's TensorBoardOutputFormat writes an HParam, without a logger.dump() of whatever else is pending
+            for summary in hparams(hparam_dict, metric_dict={metric: 0.0 for metric in self.metrics}):
+                writer.file_writer.add_summary(summary)
+            writer.flush()
 
     def _on_step(self) -> bool:
         return True
