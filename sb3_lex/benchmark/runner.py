@@ -1,0 +1,298 @@
+"""
+The benchmark: check every run against what is on disk, skip the finished ones, hand the others to an executor,
+show the progress, then write the summary (``summary.json``, ``summary.md``) and the report
+(``sb3-lex report``, in ``<output>/report/``).
+"""
+
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, TextIO
+
+from sb3_lex.benchmark.execute import BUSY, RunResult
+from sb3_lex.benchmark.runs import BenchmarkError, BenchmarkRun
+from sb3_lex.benchmark.state import DONE, FAILED, PENDING, RUNNING, RunFolder, write_json_atomically
+
+#: what the benchmark writes at the top of its output folder
+GRID_COPY, SUMMARY_JSON, SUMMARY_MD = "grid.yml", "summary.json", "summary.md"
+REPORT_FOLDER, REPORT_LOG = "report", "report.log"
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return "unknown"
+    seconds = round(seconds)
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+class Progress:
+    """
+    The progress display: runs done / running / left (and failed), and an estimate of the time left from the wall
+    time of the finished runs, read from the runs' states (so that it also counts runs trained on other machines).
+
+    :param runs: every run of the benchmark
+    :param output: the output folder
+    :param parallelism: how many runs train at once
+    :param stream: where to write
+    """
+
+    def __init__(self, runs: Sequence[BenchmarkRun], output: Path, parallelism: int, stream: TextIO | None = None) -> None:
+        self.runs, self.output, self.parallelism = list(runs), output, max(1, parallelism)
+        self.stream = stream or sys.stdout
+        self.start = time.monotonic()
+
+    def counts(self) -> dict[str, Any]:
+        """:return: ``done``, ``running``, ``failed``, ``left`` (not started or to be resumed), ``eta_seconds``"""
+        states = [RunFolder(self.output / run.name).read_state() for run in self.runs]
+        counts = {status: sum(state.status == status for state in states) for status in (DONE, RUNNING, FAILED, PENDING)}
+        durations = [state.seconds for state in states if state.status == DONE and state.seconds > 0]
+        eta = None
+        if durations:
+            mean = sum(durations) / len(durations)
+            now = time.time()
+            running_left = sum(
+                max(0.1 * mean, mean - (state.seconds + now - (state.started or now)))
+                for state in states
+                if state.status == RUNNING
+            )
+            work = counts[PENDING] * mean + running_left
+            eta = work / min(self.parallelism, max(1, counts[PENDING] + counts[RUNNING]))
+        return {"done": counts[DONE], "running": counts[RUNNING], "failed": counts[FAILED], "left": counts[PENDING],
+                "eta_seconds": eta}  # fmt: skip
+
+    def line(self) -> str:
+        """:return: one line of progress"""
+        counts = self.counts()
+        eta = "ETA " + _duration(counts["eta_seconds"]) if counts["eta_seconds"] is not None else "ETA after the first run"
+        if counts["running"] == counts["left"] == 0:
+            eta = "finished"
+        return (
+            f"[benchmark {_duration(time.monotonic() - self.start)}] {counts['done']}/{len(self.runs)} done, "
+            f"{counts['running']} running, {counts['left']} left, {counts['failed']} failed; {eta}"
+        )
+
+    def show(self, message: str | None = None) -> None:
+        """:param message: a line to show before the progress line"""
+        if message:
+            print(message, file=self.stream)
+        print(self.line(), file=self.stream, flush=True)
+
+
+def check_identities(runs: Sequence[BenchmarkRun], output: Path) -> None:
+    """
+    :param runs: the runs
+    :param output: the output folder
+    :raises BenchmarkError: when a run folder holds a run of other settings (another grid, budget, seed...)
+    """
+    clashes = []
+    for run in runs:
+        recorded = RunFolder(output / run.name).read_identity()
+        if recorded is not None and recorded != run.identity():
+            keys = sorted(key for key in set(recorded) | set(run.identity()) if recorded.get(key) != run.identity().get(key))
+            clashes.append(f"{run.name} (differs in {', '.join(keys)})")
+    if clashes:
+        raise BenchmarkError(
+            f"{output} holds runs of other settings: {'; '.join(clashes[:5])}{' ...' if len(clashes) > 5 else ''}. "
+            "Give another output folder (-o), or remove those run folders to train them again."
+        )
+
+
+def _release_if_abandoned(folder: RunFolder) -> None:
+    """A run left ``running`` by a benchmark that was killed (its lock is free) is pending again."""
+    state = folder.read_state()
+    if state.status != RUNNING:
+        return
+    with folder.lock() as fd:
+        if fd is not None:
+            state.status, state.error = PENDING, "interrupted: the benchmark that ran it was killed"
+            folder.write_state(state)
+            folder.log("the attempt was interrupted (the benchmark was killed); it resumes from its newest checkpoint")
+
+
+def _copy_grid(runs: list[BenchmarkRun], output: Path) -> list[BenchmarkRun]:
+    """Train from a copy of the grid in the output folder: editing the grid later cannot change unfinished runs."""
+    grids = {run.point.grid for run in runs}
+    if len(grids) != 1:
+        return runs
+    copy = (output / GRID_COPY).resolve()
+    (source,) = grids
+    if source.resolve() != copy:
+        shutil.copyfile(source, copy)
+    return [replace(run, point=replace(run.point, grid=copy)) for run in runs]
+
+
+def dry_run(runs: Sequence[BenchmarkRun], output: Path, stream: TextIO | None = None) -> None:
+    """
+    List the runs, their state on disk and the ``sb3-lex train`` command of each.
+
+    :param runs: the runs
+    :param output: the output folder
+    :param stream: where to write (default: standard output)
+    """
+    stream = stream or sys.stdout
+    for run in runs:
+        state = RunFolder(output / run.name).read_state()
+        test = f", then a test phase of {run.test_episodes} episodes" if run.test_episodes else ""
+        print(f"{run.name}  [{state.status}]  -> {output / run.name}{test}", file=stream)
+        print(f"    {shlex.join(['sb3-lex', *run.train_argv()])}", file=stream)
+    statuses = [RunFolder(output / run.name).read_state().status for run in runs]
+    to_do = sum(status != DONE for status in statuses)
+    print(f"# {len(runs)} runs: {len(runs) - to_do} done, {to_do} to run (resumed from a checkpoint where one exists)",
+          file=stream)  # fmt: skip
+
+
+def _test_summary(folder: Path) -> dict[str, Any] | None:
+    path = folder / "test_phase" / "summary.json"
+    try:
+        return json.loads(path.read_text()) if path.is_file() else None
+    except (OSError, ValueError):
+        return None
+
+
+def write_summary(runs: Sequence[BenchmarkRun], output: Path, extra: dict[str, Any]) -> dict[str, Any]:
+    """
+    Write ``summary.json`` and ``summary.md``: every run's status, attempts, wall time and test-phase return, and the
+    failed runs with their error and log.
+
+    :param runs: the runs
+    :param output: the output folder
+    :param extra: more top-level entries (executor, report, ...)
+    :return: the summary
+    """
+    rows = []
+    for run in runs:
+        folder = RunFolder(output / run.name)
+        state = folder.read_state()
+        test = _test_summary(folder.path) or {}
+        rows.append({
+            "name": run.name, "point": run.point.name, "algo": run.point.algo, "seed": run.seed, "status": state.status,
+            "attempts": state.attempts, "seconds": round(state.seconds, 1), "test_mean_reward": test.get("mean_reward"),
+            "test_episodes": test.get("n_episodes"), "error": state.error, "log": str(folder.log_path),
+        })  # fmt: skip
+    failed = [row for row in rows if row["status"] == FAILED]
+    counts = {status: sum(row["status"] == status for row in rows) for status in (DONE, RUNNING, FAILED, PENDING)}
+    summary = {**extra, "runs": rows, "failed": [row["name"] for row in failed], "counts": counts}
+    write_json_atomically(output / SUMMARY_JSON, summary)
+    lines = ["# Benchmark summary", "", f"{len(rows)} runs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n), ""]
+    lines += ["| run | status | attempts | wall time | test return |", "|---|---|---|---|---|"]
+    for row in rows:
+        test = "" if row["test_mean_reward"] is None else f"{row['test_mean_reward']:.2f} ({row['test_episodes']} episodes)"
+        lines.append(f"| {row['name']} | {row['status']} | {row['attempts']} | {_duration(row['seconds'])} | {test} |")
+    if failed:
+        lines += ["", "## Failed runs", ""]
+        for row in failed:
+            first_line = (row["error"] or "").splitlines()[0] if row["error"] else "unknown"
+            lines.append(f"- **{row['name']}**: {first_line} (log: `{row['log']}`)")
+    report = extra.get("report") or {}
+    if report:
+        lines += ["", f"Report: {report.get('status')} - {report.get('path') or report.get('error')}"]
+    (output / SUMMARY_MD).write_text("\n".join(lines) + "\n")
+    return summary
+
+
+def write_report(folders: Sequence[Path], output: Path, report_args: Sequence[str] = ()) -> dict[str, Any]:
+    """
+    The report of the finished runs: ``sb3-lex report RUN... -o <output>/report`` (in its own process; its output in
+    ``<output>/report.log``).
+
+    :param folders: the finished run folders
+    :param output: the benchmark's output folder
+    :param report_args: more ``sb3-lex report`` arguments (``--group-by``, ``--metrics``, ...)
+    :return: ``{"status": "written"|"failed"|"skipped", "path" or "error": ...}``
+    """
+    if not folders:
+        return {"status": "skipped", "error": "no finished run"}
+    target = output / REPORT_FOLDER
+    command = [sys.executable, "-m", "sb3_lex", "report", *map(str, folders), "-o", str(target), *report_args]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    with open(output / REPORT_LOG, "w") as log:
+        log.write(shlex.join(command) + "\n")
+        log.flush()
+        code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+    if code != 0:
+        return {"status": "failed", "error": f"sb3-lex report exited with {code}; see {output / REPORT_LOG}"}
+    return {"status": "written", "path": str(target)}
+
+
+def run_benchmark(
+    runs: Sequence[BenchmarkRun],
+    output: str | os.PathLike,
+    executor: Any,
+    report: bool = True,
+    report_args: Sequence[str] = (),
+    tick_seconds: float = 30.0,
+    stream: TextIO | None = None,
+    command_line: Sequence[str] | None = None,
+) -> int:
+    """
+    Run a benchmark to the end: skip the finished runs, train (or resume) and test the others with ``executor``,
+    then write the summary and the report.
+
+    :param runs: the runs (see :func:`sb3_lex.benchmark.runs.expand`)
+    :param output: the output folder (created; on a cluster: shared storage)
+    :param executor: a :class:`~sb3_lex.benchmark.executors.LocalExecutor` or
+        :class:`~sb3_lex.benchmark.executors.RayExecutor`
+    :param report: write the report at the end
+    :param report_args: more ``sb3-lex report`` arguments
+    :param tick_seconds: seconds between two progress lines while nothing changes
+    :param stream: where the progress goes
+    :param command_line: the command, for the summary
+    :return: 0 when every run is done and the report written; 1 when a run failed or the report could not be
+        written; 130 when the benchmark was stopped (run it again to go on)
+    :raises BenchmarkError: before anything runs, when the output folder holds runs of other settings
+    """
+    stream = stream or sys.stdout
+    output = Path(output).resolve()
+    if output.exists() and not output.is_dir():
+        raise BenchmarkError(f"the output {output} is a file, not a folder")
+    check_identities(runs, output)
+    output.mkdir(parents=True, exist_ok=True)
+    runs = _copy_grid(list(runs), output)
+    for run in runs:
+        folder = RunFolder(output / run.name)
+        folder.write_identity(run.identity())
+        _release_if_abandoned(folder)
+    to_do = [run for run in runs if RunFolder(output / run.name).read_state().status != DONE]
+    progress = Progress(runs, output, executor.parallelism, stream)
+    progress.show(f"{len(runs)} runs in {output}: {len(runs) - len(to_do)} done already (skipped), {len(to_do)} to run "
+                  f"on the {executor.name} executor")  # fmt: skip
+    results: list[RunResult] = []
+
+    def on_result(result: RunResult) -> None:
+        results.append(result)
+        how = f" ({result.error.splitlines()[0]})" if result.error else ""
+        progress.show(f"{result.name}: {result.status} after {_duration(result.seconds)}{how}")
+
+    interrupted = False
+    try:
+        if to_do:
+            executor.run(to_do, str(output), on_result, progress.show, tick_seconds)
+    except KeyboardInterrupt:
+        interrupted = True
+    finished = [output / run.name for run in runs if RunFolder(output / run.name).read_state().status == DONE]
+    if interrupted or not report:
+        report_result = {"status": "skipped", "error": "stopped" if interrupted else "--no-report"}
+    else:
+        report_result = write_report(finished, output, report_args)
+    extra = {"command": list(command_line or []), "executor": executor.name, "output": str(output), "report": report_result,
+             "busy": [result.name for result in results if result.status == BUSY]}  # fmt: skip
+    summary = write_summary(runs, output, extra)
+    counts = summary["counts"]
+    print(f"Summary: {counts[DONE]}/{len(runs)} done, {counts[FAILED]} failed ({', '.join(summary['failed']) or 'none'}), "
+          f"{counts[PENDING] + counts[RUNNING]} unfinished; {output / SUMMARY_MD}", file=stream)  # fmt: skip
+    if report_result["status"] == "written":
+        print(f"Report: {report_result['path']}", file=stream)
+    elif report and not interrupted:
+        print(f"Report not written: {report_result.get('error')}", file=stream)
+    if interrupted:
+        print("Stopped: run the same command again to resume (finished runs are skipped).", file=stream)
+        return 130
+    ok = counts[DONE] == len(runs) and (report_result["status"] == "written" or not report)
+    return 0 if ok else 1

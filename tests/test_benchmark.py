@@ -1,0 +1,220 @@
+"""
+The benchmark runner: grid expansion and names, bad input, and (in subprocesses, on the tiny LexChoice-v0 env) a
+process pool with a crashing run, a benchmark killed with SIGKILL and resumed, and the Ray executor.
+"""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from sb3_lex.benchmark import BenchmarkError, RunFolder, expand, parse_seeds, resume_checkpoint, safe_name
+from sb3_lex.benchmark.cli import GRID_ALIASES
+from sb3_lex.benchmark.cli import main as benchmark_main
+
+TINY_GRID = """
+env: LexChoice-v0
+budgets:
+  timesteps:
+    test_episodes: 3
+    hyperparams: {n_timesteps: 400}
+base:
+  binned_dqn: &recipe
+    policy: MlpPolicy
+    learning_rate: !!float 1e-3
+    learning_starts: 100
+    batch_size: 32
+    buffer_size: 2000
+    target_update_interval: 100
+    policy_kwargs: {net_arch: [16]}
+  lex_dqn: *recipe
+groups:
+  scalar:
+    algo: binned_dqn
+  lex:
+    algo: lex_dqn
+    axes:
+      size:
+        "[16]": {}
+"""
+# A point whose model cannot be built: its run crashes
+BROKEN_GROUP = """
+  broken:
+    algo: lex_dqn
+    hyperparams: {policy_kwargs: {net_arch: [-5]}}
+"""
+# The report, kept small: one metric, PNG only
+REPORT_ARGS = "--metrics episode/reward test_phase/return --formats png --reps 50 --jobs 1 --no-progress"
+SAFE = re.compile(r"[A-Za-z0-9._+=-]+")
+
+
+@pytest.fixture
+def tiny_grid(tmp_path: Path) -> Path:
+    path = tmp_path / "grid.yml"
+    path.write_text(TINY_GRID)
+    return path
+
+
+def _benchmark(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    command = [sys.executable, "-m", "sb3_lex", "benchmark", *args, "--progress-every", "5"]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def _state(output: Path, name: str) -> dict:
+    return json.loads((output / name / "benchmark" / "state.json").read_text())
+
+
+def _num_timesteps(model_zip: Path) -> int:
+    with zipfile.ZipFile(model_zip) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
+# --- grid expansion, names, bad input (no training) -------------------------------------------------------------------
+def test_original_grid_expands_into_stable_safe_names() -> None:
+    runs = expand(GRID_ALIASES["original"], parse_seeds("0-1"), budget="timesteps")
+    assert len(runs) == 2 * 42  # 12 baselines, 20 lexicographic with the study's rules, 10 with the default rules
+    names = [run.name for run in runs]
+    assert len(set(names)) == len(names)
+    assert all(SAFE.fullmatch(name) for name in names)
+    assert "lex_original_HLT-5FWD-CST_LT-5_512-128__s1" in names
+    assert "baseline_5FWD_HLT_CST_NOB_256-64__s0" in names
+    again = expand(GRID_ALIASES["original"], [0, 1], budget="timesteps")
+    assert [run.name for run in again] == names
+    assert [run.identity() for run in again] == [run.identity() for run in runs]
+    run = runs[-1]
+    argv = run.train_argv()
+    assert argv[:2] == ["train", "--algo"] and ["--grid-point", run.point.name] == argv[5:7]
+    assert argv[argv.index("--seed") + 1] == "1" and argv[argv.index("-n") + 1] == "300000"
+    assert run.train_argv("ck.zip")[-2:] == ["-i", "ck.zip"]
+
+
+def test_budget_overrides_and_seeds() -> None:
+    # the study's budget: 1000 episodes; --episodes replaces it, --timesteps drops it
+    by_episodes = expand(GRID_ALIASES["original"], [0], points="^baseline", episodes=7)[0]
+    assert by_episodes.max_episodes == 7
+    assert "'max_episodes': 7" in by_episodes.train_argv()[by_episodes.train_argv().index("-params") + 1]
+    by_steps = expand(GRID_ALIASES["original"], [0], points="^baseline", timesteps=5000)[0]
+    assert by_steps.max_episodes is None and by_steps.n_timesteps == 5000
+    assert "StopTrainingOnMaxEpisodes" not in json.dumps(by_steps.identity())
+    assert by_episodes.identity() != by_steps.identity()
+    assert parse_seeds("0-2,7,1") == [0, 1, 2, 7]
+    for bad in ("", "a", "3-1", "-1", "0-"):
+        with pytest.raises(BenchmarkError, match="seed"):
+            parse_seeds(bad)
+    with pytest.raises(BenchmarkError, match="not both"):
+        expand(GRID_ALIASES["original"], [0], timesteps=10, episodes=10)
+    assert safe_name("a [X,Y] | [1,2]") == "a_X-Y_1-2" and safe_name("..x")[0] == "_"
+
+
+def test_bad_grid_is_an_error_before_anything_runs(tmp_path: Path, tiny_grid: Path, capsys) -> None:
+    output = tmp_path / "runs"
+    unknown = tmp_path / "unknown.yml"
+    unknown.write_text(TINY_GRID + "\nseeds: [0]\n")
+    assert benchmark_main([str(unknown), "-o", str(output)]) == 2
+    assert "unknown key(s) ['seeds']" in capsys.readouterr().err
+    assert benchmark_main([str(tiny_grid), "--points", "nothing", "-o", str(output)]) == 2
+    assert "gives no run" in capsys.readouterr().err
+    empty = tmp_path / "empty.yml"
+    empty.write_text(TINY_GRID.split("groups:")[0] + "groups: {}\n")
+    assert benchmark_main([str(empty), "-o", str(output)]) == 2
+    assert "groups" in capsys.readouterr().err
+    assert not output.exists()  # nothing was started
+    # --dry-run lists the runs and their commands, and writes nothing
+    assert benchmark_main([str(tiny_grid), "--seeds", "0-1", "-o", str(output), "--dry-run"]) == 0
+    listing = capsys.readouterr().out
+    assert listing.count("sb3-lex train --algo") == 4 and "lex_16__s1  [pending]" in listing
+    assert not output.exists()
+
+
+def test_output_holding_other_runs_is_refused(tmp_path: Path, tiny_grid: Path, capsys) -> None:
+    output = tmp_path / "runs"
+    (run,) = expand(tiny_grid, [0], points="scalar")
+    RunFolder(output / run.name).write_identity({**run.identity(), "n_timesteps": 999})
+    assert benchmark_main([str(tiny_grid), "--points", "scalar", "-o", str(output)]) == 2
+    assert "differs in n_timesteps" in capsys.readouterr().err
+
+
+def test_resume_checkpoint_is_the_newest_complete_one(tmp_path: Path) -> None:
+    assert resume_checkpoint(tmp_path) is None
+    for steps in (100, 200):
+        with zipfile.ZipFile(tmp_path / f"rl_model_{steps}_steps.zip", "w") as archive:
+            archive.writestr("data", "{}")
+    (tmp_path / "rl_model_300_steps.zip").write_bytes(b"PK\x03\x04 cut short")  # not written by the atomic callback
+    assert resume_checkpoint(tmp_path) == (tmp_path / "rl_model_200_steps.zip", 200)
+
+
+# --- real runs (subprocesses, LexChoice-v0, a few hundred steps) ------------------------------------------------------
+def test_pool_of_two_workers_reports_a_crash_and_retries_only_it(tmp_path: Path, tiny_grid: Path) -> None:
+    tiny_grid.write_text(TINY_GRID + BROKEN_GROUP)
+    output = tmp_path / "runs"
+    first = _benchmark(str(tiny_grid), "--workers", "2", "-o", str(output), "--report-args", REPORT_ARGS)
+    assert first.returncode == 1, first.stdout + first.stderr  # a run failed
+    assert [_state(output, name)["status"] for name in ("scalar__s0", "lex_16__s0", "broken__s0")] == ["done", "done", "failed"]
+    assert "Linear" in _state(output, "broken__s0")["error"] or "net_arch" in _state(output, "broken__s0")["error"]
+    summary = json.loads((output / "summary.json").read_text())
+    assert summary["failed"] == ["broken__s0"] and summary["report"]["status"] == "written"
+    assert "## Failed runs" in (output / "summary.md").read_text()
+    assert (output / "report" / "report.html").is_file()
+    for name in ("scalar__s0", "lex_16__s0"):
+        assert _num_timesteps(output / name / "LexChoice-v0.zip") == 400
+        assert len((output / name / "test_phase" / "episodes.csv").read_text().splitlines()) == 1 + 3
+    assert re.search(r"\d/3 done, \d running, \d left, \d failed", first.stdout)
+    # A second invocation retries the failed run only
+    logs = {name: (output / name / "benchmark" / "log.txt").read_text() for name in ("scalar__s0", "lex_16__s0")}
+    second = _benchmark(str(tiny_grid), "--workers", "2", "-o", str(output), "--no-report")
+    assert second.returncode == 1
+    assert "2 done already (skipped), 1 to run" in second.stdout
+    assert _state(output, "broken__s0")["attempts"] == 2 and _state(output, "scalar__s0")["attempts"] == 1
+    assert {name: (output / name / "benchmark" / "log.txt").read_text() for name in logs} == logs
+
+
+def test_killed_benchmark_resumes_from_checkpoints_and_skips_finished_runs(tmp_path: Path, tiny_grid: Path) -> None:
+    output = tmp_path / "runs"
+    args = [str(tiny_grid), "--points", "lex", "--timesteps", "900", "--checkpoint-every", "200", "-o", str(output)]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    command = [sys.executable, "-m", "sb3_lex", "benchmark", *args, "--no-report", "--progress-every", "5"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    run_folder = output / "lex_16__s0"
+    deadline = time.monotonic() + 300
+    while not list(run_folder.glob("rl_model_*_steps.zip")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)  # the whole benchmark: the runner and its training process
+    process.wait()
+    checkpoint = resume_checkpoint(run_folder)
+    assert checkpoint is not None and 200 <= checkpoint[1] < 900, "killed before a checkpoint or after the end"
+    assert _state(output, "lex_16__s0")["status"] == "running"
+
+    resumed = _benchmark(*args, "--no-report")
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    state = _state(output, "lex_16__s0")
+    assert state["status"] == "done" and state["attempts"] == 2
+    assert state["history"][-1]["what"] == f"resume from step {checkpoint[1]}"
+    record = json.loads((run_folder / "run.json").read_text())
+    assert record["continued_at"] == checkpoint[1]  # lost: at most the steps after the last checkpoint
+    assert _num_timesteps(run_folder / "LexChoice-v0.zip") == 900
+    # one TensorBoard run folder: the curve continues in place
+    assert len({path.parent for path in run_folder.rglob("events.out.tfevents*") if "test_phase" not in path.parts}) == 1
+
+    again = _benchmark(*args, "--no-report")
+    assert again.returncode == 0 and "1 done already (skipped), 0 to run" in again.stdout
+    assert _state(output, "lex_16__s0")["attempts"] == 2
+
+
+def test_ray_executor_runs_the_grid_and_writes_the_report(tmp_path: Path, tiny_grid: Path) -> None:
+    pytest.importorskip("ray")
+    output = tmp_path / "runs"
+    result = _benchmark(str(tiny_grid), "--executor", "ray", "--workers", "2", "-o", str(output), "--report-args", REPORT_ARGS)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "on the ray executor" in result.stdout
+    for name in ("scalar__s0", "lex_16__s0"):
+        assert _state(output, name)["status"] == "done"
+        assert _num_timesteps(output / name / "LexChoice-v0.zip") == 400
+    assert (output / "report" / "report.html").is_file()
