@@ -1,6 +1,17 @@
 """Binned and lexicographic multi-objective DQN for Stable-Baselines3."""
 
 from sb3_lex.binned_dqn import BinnedDQN
+from sb3_lex.common.callbacks import (
+    LexEvalCallback,
+    ResumableCheckpointCallback,
+    RewardComponentsCallback,
+    RunRecordCallback,
+    latest_checkpoint,
+    load_checkpoint,
+    resume,
+    resume_learning,
+)
+from sb3_lex.common.naming import folder_name, make_run_record, run_label
 from sb3_lex.common.rewards import (
     REWARD_COMPONENTS,
     MultiObjectiveReward,
@@ -9,20 +20,37 @@ from sb3_lex.common.rewards import (
     parse_objectives,
     register_reward_component,
 )
-from sb3_lex.common.wrappers import MultiDiscreteToBox
+from sb3_lex.common.wrappers import InactivityTermination, MultiDiscreteToBox, RewardCeiling, StepCap
 from sb3_lex.lex_dqn import LexDQN
+from sb3_lex.test_phase import make_test_env, run_test_phase
 
 __version__ = "0.1.0"
 
 __all__ = [
     "REWARD_COMPONENTS",
     "BinnedDQN",
+    "InactivityTermination",
     "LexDQN",
+    "LexEvalCallback",
     "MultiDiscreteToBox",
     "MultiObjectiveReward",
     "Objective",
+    "ResumableCheckpointCallback",
+    "RewardCeiling",
+    "RewardComponentsCallback",
+    "RunRecordCallback",
+    "StepCap",
     "__version__",
+    "folder_name",
     "format_objectives",
+    "latest_checkpoint",
+    "load_checkpoint",
+    "make_run_record",
+    "make_test_env",
     "parse_objectives",
     "register_reward_component",
+    "resume",
+    "resume_learning",
+    "run_label",
+    "run_test_phase",
 ]
