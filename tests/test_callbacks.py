@@ -102,10 +102,10 @@ def test_every_episode_of_every_env_is_logged_at_its_step(tmp_path, one_thread, 
 
 def test_binned_dqn_on_the_env_reward_logs_return_and_length_only(tmp_path, one_thread):
     model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=3, learning_starts=50, seed=0, tensorboard_log=str(tmp_path))
-    model.learn(600, callback=RewardComponentsCallback())
+    model.learn(400, callback=RewardComponentsCallback())
     logged = scalars(tmp_path)
     assert [key for key in logged if key.startswith("episode/")] == ["episode/length", "episode/reward"]
-    assert logged["episode/length"][0].tolist() == [200, 400, 600] and set(logged["episode/length"][1]) == {200.0}
+    assert logged["episode/length"][0].tolist() == [200, 400] and set(logged["episode/length"][1]) == {200.0}
     # BinnedDQN wraps Pendulum in Monitor itself: its returns are the same sums
     monitor_returns = [episode["r"] for episode in model.ep_info_buffer]
     np.testing.assert_allclose(logged["episode/reward"][1], monitor_returns, rtol=1e-5)
@@ -193,18 +193,18 @@ def test_an_unknown_best_metric_names_the_available_ones(one_thread):
 
 def test_checkpoints_are_complete_pruned_and_found(tmp_path, one_thread):
     model = LexDQN("MlpPolicy", lex_choice(), seed=0, learning_starts=50, buffer_size=1000)
-    callback = ResumableCheckpointCallback(save_freq=200, save_path=str(tmp_path), keep_replay_buffers=2)
-    model.learn(1100, callback=callback)
+    callback = ResumableCheckpointCallback(save_freq=100, save_path=str(tmp_path), keep_replay_buffers=2)
+    model.learn(552, callback=callback)
     names = sorted(os.listdir(tmp_path))
-    zips = [f"model_{step}_steps.zip" for step in (200, 400, 600, 800, 1000, 1100)]  # and one at the end
-    buffers = [f"model_replay_buffer_{step}_steps.pkl" for step in (1000, 1100)]
+    zips = [f"model_{step}_steps.zip" for step in (100, 200, 300, 400, 500, 552)]  # and one at the end
+    buffers = [f"model_replay_buffer_{step}_steps.pkl" for step in (500, 552)]
     assert names == sorted(zips + buffers)
     # a checkpoint being written (temporary files) is not a checkpoint
-    (tmp_path / "model_1200_steps.zip.tmp").write_bytes(b"partial")
-    (tmp_path / "model_replay_buffer_1200_steps.pkl.tmp").write_bytes(b"partial")
+    (tmp_path / "model_600_steps.zip.tmp").write_bytes(b"partial")
+    (tmp_path / "model_replay_buffer_600_steps.pkl.tmp").write_bytes(b"partial")
     checkpoint = latest_checkpoint(tmp_path)
-    assert checkpoint.num_timesteps == 1100 and checkpoint.model_path.name == "model_1100_steps.zip"
-    assert checkpoint.replay_buffer_path.name == "model_replay_buffer_1100_steps.pkl" and checkpoint.vecnormalize_path is None
+    assert checkpoint.num_timesteps == 552 and checkpoint.model_path.name == "model_552_steps.zip"
+    assert checkpoint.replay_buffer_path.name == "model_replay_buffer_552_steps.pkl" and checkpoint.vecnormalize_path is None
     assert latest_checkpoint(tmp_path.parent) is None
     with pytest.raises(ValueError, match="save_freq must be an int >= 1, got 0"):
         ResumableCheckpointCallback(save_freq=0, save_path=str(tmp_path))
@@ -216,7 +216,7 @@ def test_run_record_and_hparams(tmp_path, one_thread):
     model = LexDQN("MlpPolicy", lex_choice(), seed=3, tensorboard_log=str(tmp_path), **hyperparams)
     model.learn(20, callback=RunRecordCallback(tmp_path, record))
     assert json.loads((tmp_path / "run.json").read_text()) == record
-    assert record["label"] == "LexChoice [LEX] [LT-5] [SL-01] | [2R0,R1] [16,32]"
+    assert record["label"] == "LexChoice [LEX] [LT-5] [SL-01] [TS3] | [2R0,R1] [16,32]"  # LexDQN's default slacks
     hparams = SummaryReader(str(tmp_path)).hparams
     values = dict(zip(hparams["tag"], hparams["value"], strict=True))
     assert values["label"] == record["label"] and values["lex_update"] == "threshold"

@@ -12,8 +12,9 @@ from sb3_lex.common.naming import (
     write_run_record,
 )
 
-LEX = dict(n_bins=20, lex_update="threshold", loss_threshold=0.5, slack=0.01, selection="intersection",
-           batch_size=128, policy_kwargs=dict(net_arch=[512, 512]))  # fmt: skip
+# the original study's LexDQN: threshold rule, relative slack only, intersection of the preferred sets
+LEX = dict(n_bins=20, lex_update="threshold", loss_threshold=0.5, slack=0.01, td_error_slack=0.0,
+           selection="intersection", batch_size=128, policy_kwargs=dict(net_arch=[512, 512]))  # fmt: skip
 
 
 def test_the_study_label():
@@ -44,6 +45,9 @@ def test_the_label_is_a_pure_function_of_the_hyperparameters():
         (dict(lex_update="joint"), "[SL-01] [INT]"),
         (dict(slack=0.1), "[SL-1]"),
         (dict(slack=0.0), "[SL0]"),
+        (dict(slack=[0.01, 0.1]), "[SL-01,-1]"),
+        (dict(td_error_slack=3.0), "[SL-01] [TS3] [INT]"),
+        (dict(absolute_slack=0.25), "[SL-01] [AS-25] [INT]"),
         (dict(selection="sequential"), "[SL-01] |"),
         (dict(batch_size=64), "[512,64]"),
         (dict(policy_kwargs=dict(net_arch=[512, 128])), "[512-128,128]"),

@@ -25,10 +25,10 @@ from sb3_lex.common.callbacks import (
 from sb3_lex.common.envs import LexChoiceEnv
 from sb3_lex.test_phase import make_test_env
 
-TOTAL = 1200
+TOTAL = 800
 SETTINGS = dict(seed=0, learning_starts=100, train_freq=4, buffer_size=5000, exploration_fraction=1.0,
                 policy_kwargs=dict(net_arch=[32]))  # fmt: skip
-# Trains with a checkpoint every 200 steps; slowed down after 400 steps so that the test can kill it mid-run
+# Trains with a checkpoint every 100 steps; slowed down after 300 steps so that the test can kill it mid-run
 TRAINING = textwrap.dedent(
     f"""
     import sys, time
@@ -42,13 +42,13 @@ TRAINING = textwrap.dedent(
 
     class SlowDown(BaseCallback):
         def _on_step(self):
-            if self.num_timesteps > 400:
+            if self.num_timesteps > 300:
                 time.sleep(0.01)
             return True
 
     folder = sys.argv[1]
     model = LexDQN("MlpPolicy", LexChoiceEnv(), tensorboard_log=folder, **{SETTINGS!r})
-    checkpoints = ResumableCheckpointCallback(save_freq=200, save_path=folder + "/checkpoints")
+    checkpoints = ResumableCheckpointCallback(save_freq=100, save_path=folder + "/checkpoints")
     model.learn({TOTAL}, callback=[checkpoints, SlowDown()], log_interval=4)
     """
 )
@@ -72,9 +72,9 @@ def test_a_run_killed_with_sigkill_resumes_its_counters_schedule_and_curves(tmp_
     process = subprocess.Popen([sys.executable, "-c", TRAINING, folder], env=environment)
     try:
         deadline = time.monotonic() + 180
-        while not os.path.exists(f"{folder}/checkpoints/model_400_steps.zip"):
-            assert process.poll() is None, "the training process ended before its checkpoint at 400 steps"
-            assert time.monotonic() < deadline, "no checkpoint at 400 steps within 180 s"
+        while not os.path.exists(f"{folder}/checkpoints/model_300_steps.zip"):
+            assert process.poll() is None, "the training process ended before its checkpoint at 300 steps"
+            assert time.monotonic() < deadline, "no checkpoint at 300 steps within 180 s"
             time.sleep(0.05)
         process.send_signal(signal.SIGKILL)
     finally:
@@ -84,7 +84,7 @@ def test_a_run_killed_with_sigkill_resumes_its_counters_schedule_and_curves(tmp_
 
     checkpoint = latest_checkpoint(folder)
     step = checkpoint.num_timesteps
-    assert 400 <= step < TOTAL and step % 200 == 0 and checkpoint.replay_buffer_path is not None
+    assert 300 <= step < TOTAL and step % 100 == 0 and checkpoint.replay_buffer_path is not None
     model = load_checkpoint(checkpoint, LexDQN, DummyVecEnv([LexChoiceEnv]))
     schedule = LinearSchedule(1.0, 0.05, 1.0)
     assert model.num_timesteps == step and model.replay_buffer.size() == step

@@ -9,7 +9,9 @@ A label reads ``<env> <model tags> | <reward tags> <size tag>``, e.g.
   (target network copied at episode end), ``[EPS]`` (episodic epsilon decay), ``[<N>S]`` (N bins per dimension,
   when ``n_bins`` is given), ``[NOB]`` (no bias), and for LexDQN ``[LT-5]`` (threshold update rule, loss threshold
   0.5), ``[SL-01]`` (slack 0.01, always shown) and ``[INT]`` (intersection selection). A number below 1 is written
-  as the study did, ``-`` for ``0.`` (0.5: ``-5``, 0.01: ``-01``); 1 or more as it is (``LT1.5``);
+  as the study did, ``-`` for ``0.`` (0.5: ``-5``, 0.01: ``-01``); 1 or more as it is (``LT1.5``); a per-objective
+  slack lists its values (``[SL-01,-1]``); LexDQN's other tolerances are tagged when not 0: ``[AS<x>]``
+  (``absolute_slack``) and ``[TS<x>]`` (``td_error_slack``, 3 by default: ``[TS3]``);
 - reward tags: the objectives in priority order for LexDQN (``[HLT,5FWD,CST]``), one tag per term for a weighted
   sum (``[5FWD] [HLT] [CST]``), ``[ENV]`` for the env's own reward;
 - size tag: ``[<hidden>,<batch size>]``. Two equal hidden layers are written as the study did (``[512,128]``:
@@ -81,6 +83,17 @@ def _number_tag(value: float) -> str:
     return format(value, "g") if float(format(value, "g")) == value else repr(value)
 
 
+def _numbers_tag(value: Any) -> str:
+    """One number, or one per objective joined by ``,`` (``[SL-01,-1]``)."""
+    if isinstance(value, list | tuple | np.ndarray):
+        return ",".join(_number_tag(item) for item in value)
+    return _number_tag(value)
+
+
+def _any_nonzero(value: Any) -> bool:
+    return bool(np.any(np.asarray(value, dtype=np.float64) != 0.0))
+
+
 def _resolved(algo: str, hyperparams: Mapping[str, Any]) -> dict[str, Any]:
     if not isinstance(hyperparams, Mapping):
         raise ValueError(f"hyperparams must be a mapping of constructor arguments, got {hyperparams!r}")
@@ -110,7 +123,12 @@ def model_tags(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
     if algo == "lex_dqn":
         if params["lex_update"] == "threshold":
             tags.append("LT" + _number_tag(params["loss_threshold"]))
-        tags.append("SL" + _number_tag(params["slack"]))
+        tags.append("SL" + _numbers_tag(params["slack"]))
+        # the other two tolerances of the preferred sets, tagged when they are used
+        if _any_nonzero(params.get("absolute_slack", 0.0)):
+            tags.append("AS" + _numbers_tag(params["absolute_slack"]))
+        if _any_nonzero(params.get("td_error_slack", 0.0)):
+            tags.append("TS" + _numbers_tag(params["td_error_slack"]))
         if params["selection"] == "intersection":
             tags.append("INT")
     return tags
