@@ -1,8 +1,9 @@
 """
 Selection, grouping and statistics across seeds.
 
-Point estimates (mean, median, IQM, probability of improvement) use rliable's ``metrics`` module when rliable is
-installed (the ``analysis`` extra), and the same formulas with numpy / scipy otherwise. Confidence intervals are
+Point estimates (mean, IQM, probability of improvement) use rliable's ``metrics`` module when rliable is installed
+(the ``analysis`` extra), and the same formulas with numpy / scipy otherwise; the median over runs is numpy's
+(rliable's ``aggregate_median`` is a median over tasks). Confidence intervals are
 stratified percentile bootstraps computed here with numpy, the method of rliable's ``StratifiedBootstrap``
 (runs resampled with replacement within each stratum, here the env): ``rliable.library`` imports ``arch``, and
 arch 7.2 (the newest that rliable 1.2 accepts) does not import on pandas 3. A group of one run gets its value and
@@ -448,11 +449,10 @@ def aggregate_scores(
     if len(array) == 0:
         raise ValueError("aggregate_scores needs at least one score")
     names = list(runs) if runs is not None else [str(i) for i in range(len(array))]
-    if _rliable_metrics is not None:
-        matrix = array.reshape(-1, 1)
-        mean, median = float(_rliable_metrics.aggregate_mean(matrix)), float(_rliable_metrics.aggregate_median(matrix))
-    else:
-        mean, median = float(np.mean(array)), float(np.median(array))
+    # rliable's aggregate_median is the median of per-task means (the mean, with one task): the median over runs is numpy's
+    matrix = array.reshape(-1, 1)
+    mean = float(_rliable_metrics.aggregate_mean(matrix)) if _rliable_metrics is not None else float(np.mean(array))
+    median = float(np.median(array))
     intervals = {name: bootstrap_interval(array, name, reps, confidence, strata, seed) for name in STATISTICS}
     return ScoreStats(
         array, names, mean, median, interquartile_mean(array), intervals["mean"], intervals["median"], intervals["iqm"]

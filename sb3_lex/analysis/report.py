@@ -20,6 +20,7 @@ import fnmatch
 import json
 import math
 import os
+import time
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
@@ -136,6 +137,8 @@ class Report:
     :param groups_table: per group and metric, the aggregates
     :param improvement_table: probability of improvement of lexicographic over scalar groups, per objective
     :param options: the options used
+    :param group_end: each group's common length (the step its curves and final scores stop at)
+    :param timings: seconds spent loading, analysing, drawing, writing (set by :func:`write_report`)
     """
 
     runs: list[Run]
@@ -151,6 +154,7 @@ class Report:
     improvement_table: pd.DataFrame
     options: ReportOptions
     group_end: dict[str, int] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
 
 def _available_metrics(runs: Sequence[Run]) -> list[str]:
@@ -585,15 +589,30 @@ def write_report(
     """
     from sb3_lex.analysis.html import render_html
 
+    clock = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    def lap(phase: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[phase] = round(now - clock, 3)
+        clock = now
+
     loaded = sources if isinstance(sources, LoadResult) else load_runs(sources, reader=reader, jobs=jobs, progress=progress)
+    lap("load_s")
     report = analyse(loaded.runs, loaded.problems, options)
+    lap("analyse_s")
     out_path = Path(out)
     out_path.mkdir(parents=True, exist_ok=True)
     figures, sheet, paths = _write_figures(report, out_path, jobs)
+    lap("figures_s")
     tables = _write_tables(report, out_path / "tables")
     (out_path / "report.html").write_text(render_html(report, figures, sheet, paths), encoding="utf-8")
+    lap("tables_html_s")
+    report.timings = timings
     summary = {
         "stats_backend": STATS_BACKEND,
+        "timings": timings,
         "rank_metric": report.rank_metric,
         "options": asdict(report.options),
         "groups": [

@@ -173,13 +173,19 @@ def parse_label(label: str) -> RunTags:
     ``[ORG] [HLT]`` (a weighted sum), size ``256,64``, and the hyperparameters the tags encode (``n_bins=20``,
     ``bias=False``, ``loss_threshold``, ``slack``, ``hidden_size`` and ``batch_size`` from the size tag). The
     algorithm is ``lex_dqn`` with the ``LEX`` tag, ``binned_dqn`` with ``BIN`` or a bin-count tag (the study's
-    continuous DQN), otherwise unknown. Without a ``|`` (a folder name made filesystem-safe), a bracket counts as
-    a reward tag when it names only known reward components.
+    continuous DQN), otherwise unknown. Without a ``|``, a bracket counts as a reward tag when it names only known
+    reward components. A filesystem-safe folder name (``Ant-v4_LEX_20S__HLT,5FWD,CST_512,128``, tags joined by ``_``,
+    ``__`` for the bar) is read as the label it was made from.
 
     :param label: the label or folder name
     :return: the parsed tags (``source="folder name"``)
     """
     text = label.strip()
+    if "[" not in text and "__" in text:
+        # a folder name made by sb3_lex.common.naming.folder_name: "Ant-v4_LEX_20S__HLT,5FWD,CST_512,128"
+        left, right = text.split("__", 1)
+        env_name, *model_tokens = left.split("_")
+        text = " ".join([env_name, *(f"[{t}]" for t in model_tokens), "|", *(f"[{t}]" for t in right.split("_") if t)])
     if "|" in text:
         left, right = text.split("|", 1)
         first_bracket = left.find("[")
@@ -338,7 +344,8 @@ def _parse_dataclass_text(text: str) -> dict[str, Any]:
             if sep and re.fullmatch(r"\s*[A-Za-z_][A-Za-z0-9_]*\s*", key):
                 inner = value.strip()
                 nested = re.match(r"^[A-Za-z_][A-Za-z0-9_.]*\(.*\)$", inner, re.DOTALL)
-                values[key.strip()] = _parse_dataclass_text(inner) if nested else _literal(inner)
+                parsed = _parse_dataclass_text(inner) if nested else None
+                values[key.strip()] = parsed if parsed else _literal(inner)
         return values
     for line in stripped.splitlines():
         line_match = re.match(r"^\s*(?P<key>[A-Za-z_][A-Za-z0-9_.]*)\s*[:=]\s*(?P<value>.*?)\s*$", line)

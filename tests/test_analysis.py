@@ -1,0 +1,418 @@
+"""Tests of sb3_lex.analysis on synthetic runs written with SB3's logger, in the rl_zoo3 and the original layouts."""
+
+import html
+import json
+import math
+import shutil
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.stats
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from matplotlib.collections import PolyCollection
+
+from sb3_lex.analysis import (
+    ReportOptions,
+    UnsafeFileError,
+    aggregate_scores,
+    analyse,
+    bootstrap_interval,
+    curve_statistics,
+    group_runs,
+    interquartile_mean,
+    load_params_file,
+    load_runs,
+    parse_label,
+    probability_of_improvement,
+    read_event_file,
+    select_runs,
+    tags_from_record,
+    write_report,
+)
+from sb3_lex.analysis.cli import main as report_main
+from sb3_lex.analysis.plot import draw_curves, group_colors
+from sb3_lex.analysis.synthetic import write_synthetic_run
+
+LEX_LABEL = "Ant-v4 [LEX] [20S] [SL-01] | [HLT,5FWD,CST] [512,128]"
+BIN_LABEL = "Ant-v4 [BIN] [20S] | [5FWD] [HLT] [CST] [512,128]"
+STUDY_BIN = "Ant [EP] [EPS] [20S] [NOB] | [ORG] [HLT] [256,64]"
+STUDY_LEX = "Ant [LEX] [20S] [LT-5] [SL-01] | [HLT,5FWD,CST] [512,128]"
+EPISODES = 40
+FAST_METRICS = ["episode/reward", "episode/FWD", "test_phase/return"]
+
+
+@pytest.fixture(scope="module")
+def runs_folder(tmp_path_factory) -> Path:
+    """Three LexDQN seeds (better), three BinnedDQN seeds (one shorter), two runs in the study's layout, one without params."""
+    root = tmp_path_factory.mktemp("runs")
+    lex = dict(algo="lex_dqn", objectives="[HLT,5FWD,CST]", model_tags=("LEX", "20S", "SL-01"), size="512,128")
+    for seed in range(3):
+        write_synthetic_run(root / "logs" / "lex_dqn", LEX_LABEL, seed=seed, n_episodes=EPISODES, level=2.0, **lex)
+        write_synthetic_run(
+            root / "logs" / "binned_dqn",
+            BIN_LABEL,
+            seed=seed,
+            n_episodes=EPISODES - 10 * (seed == 2),
+            objectives="[5FWD] [HLT] [CST]",
+            size="512,128",
+            level=1.0,
+        )
+    write_synthetic_run(root / "study", STUDY_BIN, layout="study", env="Ant", objectives="[ORG] [HLT]", n_episodes=EPISODES)
+    no_params = write_synthetic_run(
+        root / "study", STUDY_LEX, layout="study", env="Ant", algo="lex_dqn", objectives="[HLT,5FWD,CST]", n_episodes=EPISODES
+    )
+    (no_params / ".params").unlink()
+    return root
+
+
+@pytest.fixture(scope="module")
+def loaded(runs_folder):
+    return load_runs([runs_folder], jobs=2, progress=False)
+
+
+def _event_file(run_root: Path) -> Path:
+    return next(p for p in run_root.rglob("*tfevents*"))
+
+
+# --- tags -----------------------------------------------------------------------------------------------------------
+
+
+def test_parse_study_folder_names():
+    weighted = parse_label(STUDY_BIN)
+    assert weighted.env == "Ant"
+    assert weighted.model == ("EP", "EPS", "20S", "NOB")
+    assert weighted.reward == "[ORG] [HLT]"
+    assert weighted.objectives == "[ORG] [HLT]"
+    assert weighted.size == "256,64"
+    assert weighted.hyperparams == {"n_bins": 20, "bias": False, "hidden_size": 256, "batch_size": 64}
+    assert weighted.algo == "binned_dqn" and not weighted.is_lexicographic
+
+    lex = parse_label(STUDY_LEX)
+    assert lex.env == "Ant"
+    assert lex.model == ("LEX", "20S", "LT-5", "SL-01")
+    assert lex.reward == "[HLT,5FWD,CST]"
+    assert lex.size == "512,128"
+    assert lex.hyperparams == {"n_bins": 20, "loss_threshold": 0.5, "slack": 0.01, "hidden_size": 512, "batch_size": 128}
+    assert lex.algo == "lex_dqn" and lex.is_lexicographic
+    assert {"LEX", "LT-5", "HLT,5FWD,CST", "512,128"} <= lex.tag_set
+
+
+def test_parse_label_without_bar_and_int_tag():
+    tags = parse_label("Ant-v4 [LEX] [20S] [INT] [HLT,5FWD,CST] [512,128]")
+    assert tags.env == "Ant-v4"
+    assert tags.model == ("LEX", "20S", "INT")
+    assert tags.reward == "[HLT,5FWD,CST]"
+    assert tags.size == "512,128"
+    assert tags.hyperparams["selection"] == "intersection"
+    # a folder name made filesystem-safe by sb3_lex.common.naming.folder_name reads back as its label
+    safe = parse_label("Ant-v4_LEX_20S_LT-5_SL-01__HLT,5FWD,CST_512,128")
+    assert safe.label == "Ant-v4 [LEX] [20S] [LT-5] [SL-01] | [HLT,5FWD,CST] [512,128]" and safe.size == "512,128"
+    assert parse_label("Ant-v4_BIN_20S__5FWD_HLT_CST_512,128").reward == "[5FWD] [HLT] [CST]"
+
+
+def test_tags_from_record_and_bad_record():
+    record = {
+        "label": LEX_LABEL,
+        "algo": "lex_dqn",
+        "env": "Ant-v4",
+        "seed": 3,
+        "objectives": "[HLT,5FWD,CST]",
+        "tags": {"model": ["LEX", "20S"], "reward": "[HLT,5FWD,CST]", "size": "[512,128]"},
+        "hyperparams": {"learning_rate": 1e-4, "policy_kwargs": {"net_arch": [512, 128]}},
+    }
+    tags = tags_from_record(record, "folder")
+    assert (tags.seed, tags.model, tags.size, tags.source) == (3, ("LEX", "20S"), "512,128", "run.json")
+    fields = tags.fields()
+    assert fields["learning_rate"] == 1e-4
+    assert fields["policy_kwargs.net_arch"] == [512, 128]
+    assert fields["model"] == "[LEX] [20S]"
+    # tags missing from the record come from its label
+    assert tags_from_record({"label": STUDY_BIN}, "x").model == ("EP", "EPS", "20S", "NOB")
+    with pytest.raises(ValueError, match="seed"):
+        tags_from_record({"label": "x", "seed": "zero"}, "x")
+    with pytest.raises(ValueError, match="JSON object"):
+        tags_from_record([1, 2], "x")
+
+
+def test_params_files_are_parsed_never_executed(tmp_path):
+    dataclass_text = tmp_path / ".params"
+    dataclass_text.write_text("Params(lr=0.01, layers=[512, 128], name='a,b', inner=Net(bias=False), device=cpu)")
+    assert load_params_file(dataclass_text) == {
+        "lr": 0.01,
+        "layers": [512, 128],
+        "name": "a,b",
+        "inner": {"bias": False},
+        "device": "cpu",
+    }
+    zoo_config = tmp_path / "config.yml"
+    zoo_config.write_text(
+        "!!python/object/apply:collections.OrderedDict\n"
+        "- - - batch_size\n    - 64\n  - - policy_kwargs\n    - dict(net_arch=[64])\n"
+    )
+    assert load_params_file(zoo_config) == {"batch_size": 64, "policy_kwargs": "dict(net_arch=[64])"}
+    marker = tmp_path / "executed"
+    evil = tmp_path / "evil.yml"
+    evil.write_text(f'!!python/object/apply:os.system ["touch {marker}"]\n')
+    with pytest.raises(UnsafeFileError, match="unsafe YAML"):
+        load_params_file(evil)
+    assert not marker.exists()
+    call = tmp_path / "call.params"
+    call.write_text(f"Params(x=__import__('os').system('touch {marker}'))")
+    assert isinstance(load_params_file(call)["x"], str)  # kept as text, not evaluated
+    assert not marker.exists()
+
+
+# --- loading --------------------------------------------------------------------------------------------------------
+
+
+def test_loads_both_layouts(loaded, runs_folder):
+    by_label = {}
+    for run in loaded.runs:
+        by_label.setdefault(run.tags.label, []).append(run)
+    assert {len(v) for v in by_label.values()} == {3, 1} and len(loaded.runs) == 8
+    lex = by_label[LEX_LABEL][0]
+    assert lex.tags.source == "run.json" and lex.tags.algo == "lex_dqn"
+    assert len(lex.scalar("episode/reward")) == EPISODES
+    assert np.array_equal(lex.scalar("episode/reward").index, 50 * np.arange(1, EPISODES + 1))
+    assert {"episode/obj3", "episode/loss_obj1", "eval/mean_FWD", "rollout/ep_HLT_mean"} <= set(lex.scalars)
+    assert lex.test_episodes is not None and len(lex.test_episodes) == 5 and lex.trajectories_path is not None
+    study = by_label[STUDY_BIN][0]
+    assert study.tags.source == "params + folder name"  # events in a sub-folder, tags from the session folder name
+    assert study.tags.hyperparams["lr"] == 0.01 and study.tags.seed == 0
+    assert study.path.name.startswith("2024-01-01")
+    without_params = by_label[STUDY_LEX][0]
+    assert without_params.tags.is_lexicographic
+    assert any(p.kind == "no params" and str(without_params.path) == p.path for p in loaded.problems)
+    assert len(lex.scalars_frame()) == sum(len(c.values) for c in lex.scalars.values())
+
+
+def test_fast_reader_matches_tbparse(runs_folder):
+    event_file = _event_file(runs_folder / "logs" / "lex_dqn" / "Ant-v4_1")
+    fast, reference = read_event_file(event_file), read_event_file(event_file, reader="tbparse")
+    assert fast.problem is None and reference.problem is None
+    assert sorted(fast.scalars) == sorted(reference.scalars)
+    for tag, curve in fast.scalars.items():
+        np.testing.assert_array_equal(curve.steps, reference.scalars[tag].steps)
+        np.testing.assert_allclose(curve.values, reference.scalars[tag].values, rtol=1e-6)
+    with pytest.raises(ValueError, match="unknown reader"):
+        read_event_file(event_file, reader="tf")
+
+
+def test_damaged_event_files_are_reported_and_the_rest_analysed(runs_folder, tmp_path):
+    root = tmp_path / "damaged"
+    shutil.copytree(runs_folder / "logs", root)
+    truncated = _event_file(root / "lex_dqn" / "Ant-v4_1")
+    truncated.write_bytes(truncated.read_bytes()[:-7])
+    corrupt = _event_file(root / "lex_dqn" / "Ant-v4_2")
+    data = bytearray(corrupt.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    corrupt.write_bytes(bytes(data))
+    empty = _event_file(root / "binned_dqn" / "Ant-v4_1")
+    empty.write_bytes(b"")
+    garbage = _event_file(root / "binned_dqn" / "Ant-v4_2")
+    garbage.write_bytes(b"\x07not an event file at all" * 3)
+    shutil.rmtree(garbage.parents[2] / "test_phase")  # nothing left to analyse in that run
+
+    result = load_runs([root], jobs=1, progress=False)
+    by_file = {p.path: p for p in result.problems}
+    assert by_file[str(truncated)].kind == "truncated event file" and by_file[str(truncated)].severity == "trimmed"
+    assert by_file[str(corrupt)].kind == "corrupt event file" and by_file[str(corrupt)].severity == "trimmed"
+    assert by_file[str(empty)].kind == "empty event file" and by_file[str(empty)].severity == "skipped"
+    assert by_file[str(garbage)].kind == "corrupt event file" and by_file[str(garbage)].severity == "skipped"
+    names = {run.name for run in result.runs}
+    # the run with an empty event file keeps its test phase; the one with garbage and nothing else is left out
+    assert names == {"lex_dqn/Ant-v4_1", "lex_dqn/Ant-v4_2", "lex_dqn/Ant-v4_3", "binned_dqn/Ant-v4_1", "binned_dqn/Ant-v4_3"}
+    assert next(r for r in result.runs if r.name == "binned_dqn/Ant-v4_1").scalars == {}
+    assert [p.path for p in result.problems if p.kind == "no scalars"] == [str(garbage.parents[2])]
+    trimmed = next(r for r in result.runs if r.name == "lex_dqn/Ant-v4_1")
+    assert EPISODES - 1 <= len(trimmed.scalar("episode/length")) < EPISODES + 1  # the cut record's episode lost at most
+    damaged = next(r for r in result.runs if r.name == "lex_dqn/Ant-v4_2")
+    assert 0 < len(damaged.scalar("episode/reward")) < EPISODES  # kept what came before the damage
+    # the report still runs, and shows every problem
+    options = ReportOptions(metrics=["episode/reward"], formats=["png"], reps=200, max_paths=0)
+    report = write_report(result, tmp_path / "out", options, jobs=1)
+    page = (tmp_path / "out" / "report.html").read_text()
+    for problem in report.problems:
+        assert html.escape(problem.path) in page
+    assert "truncated event file" in page and "corrupt event file" in page and "empty event file" in page
+
+
+# --- selection, grouping, ranking -----------------------------------------------------------------------------------
+
+
+def test_select_and_group(loaded):
+    runs = loaded.runs
+    assert {r.tags.label for r in select_runs(runs, ["algo=lex_dqn"])} == {LEX_LABEL, STUDY_LEX}
+    assert {r.tags.label for r in select_runs(runs, tags=["LEX", "LT-5"])} == {STUDY_LEX}
+    assert {r.tags.label for r in select_runs(runs, ["batch_size>=128", "env=Ant-v4"])} == {LEX_LABEL, BIN_LABEL}
+    assert {r.tags.label for r in select_runs(runs, ["label=Ant [[]EP*"])} == {STUDY_BIN}
+    assert len(select_runs(runs, ["seed!=0"])) == 4
+    with pytest.raises(ValueError, match="no run has the key 'nonsense'"):
+        select_runs(runs, ["nonsense=1"])
+    with pytest.raises(ValueError, match="cannot parse"):
+        select_runs(runs, ["algo"])
+
+    groups, problems = group_runs(runs)
+    assert sorted((g.name, len(g.runs), g.kind) for g in groups) == sorted(
+        [
+            (LEX_LABEL, 3, "lexicographic"),
+            (BIN_LABEL, 3, "scalar"),
+            (STUDY_BIN, 1, "scalar"),
+            (STUDY_LEX, 1, "lexicographic"),
+        ]
+    )
+    assert problems == []
+    by_env, _ = group_runs(runs, ["env", "algo"])
+    assert sorted(len(g.runs) for g in by_env) == [1, 1, 3, 3]
+    # a run without the key is left out and reported, never merged into a group of unknowns
+    by_lr, problems = group_runs(runs, ["lr"])
+    assert [len(g.runs) for g in by_lr] == [1] and len(problems) == 7 and {p.kind for p in problems} == {"not grouped"}
+    with pytest.raises(ValueError, match="to group by"):
+        group_runs(runs, ["nonsense"])
+
+
+def test_ranking_order(loaded):
+    report = analyse(loaded.runs, options=ReportOptions(metrics=FAST_METRICS, reps=200))
+    assert report.rank_metric == "test_phase/return"
+    finals = report.runs_table["final"].to_numpy()
+    assert np.all(np.diff(finals) <= 0) and list(report.runs_table["rank"]) == list(range(1, 9))
+    assert set(report.runs_table["group"].iloc[:3]) == {LEX_LABEL}  # level 2 beats level 1
+    group_order = [g.name for g, _ in report.scores["test_phase/return"]]
+    assert group_order[0] == LEX_LABEL
+    by_max = analyse(loaded.runs, options=ReportOptions(metrics=FAST_METRICS, rank_stat="max", reps=200)).runs_table
+    assert np.all(np.diff(by_max["max"].to_numpy()) <= 0)
+    # a loss ranks lowest first
+    losses = analyse(loaded.runs, options=ReportOptions(metrics=["episode/loss_obj1"], rank_by="episode/loss_obj1", reps=200))
+    values = losses.runs_table["final"].dropna().to_numpy()
+    assert len(values) == 4 and np.all(np.diff(values) >= 0)
+    with pytest.raises(ValueError, match="rank metric 'test/none'"):
+        analyse(loaded.runs, options=ReportOptions(rank_by="test/none"))
+
+
+# --- statistics -----------------------------------------------------------------------------------------------------
+
+
+def test_iqm_and_intervals_against_hand_computed_cases():
+    assert interquartile_mean([1, 2, 3, 4, 5, 6, 7, 8]) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
+    assert interquartile_mean([0, 0, 0, 4]) == 0.0
+    # IQM of a resample of [0, 0, 0, 4] is 0 with k <= 1 fours (P = 0.738), 2 with k = 2 (0.211), 4 with k >= 3 (0.051):
+    # the 2.5% quantile is 0 and the 97.5% quantile is 4
+    assert bootstrap_interval([0, 0, 0, 4], "iqm", reps=4000) == (0.0, 4.0)
+    # mean of a resample of [0, 0, 3] is the number of 3s drawn: P(3) = 1/27 = 0.037 > 2.5%, so the interval is [0, 3]
+    assert bootstrap_interval([0, 0, 3], "mean", reps=4000) == (0.0, 3.0)
+    # a narrow hand-checkable case: the interval of the mean of many scores is about mean -+ 1.96 sd / sqrt(n)
+    scores = np.random.default_rng(1).normal(10.0, 2.0, size=400)
+    low, high = bootstrap_interval(scores, "mean", reps=4000)
+    half = 1.96 * scores.std() / math.sqrt(len(scores))
+    assert low == pytest.approx(scores.mean() - half, abs=0.05) and high == pytest.approx(scores.mean() + half, abs=0.05)
+    # strata are resampled separately: with two constant strata, the mean cannot move
+    assert bootstrap_interval([1, 1, 5, 5], "mean", strata=["a", "a", "b", "b"]) == (3.0, 3.0)
+    single = aggregate_scores([7.0], ["only"])
+    assert single.n == 1 and single.iqm == 7.0 and all(math.isnan(v) for v in (*single.iqm_ci, *single.mean_ci))
+    with pytest.raises(ValueError, match="unknown statistic"):
+        bootstrap_interval([1, 2], "mode")
+
+
+def test_probability_of_improvement():
+    assert probability_of_improvement([5, 6, 7], [1, 2, 3]) == (1.0, 1.0, 1.0)
+    assert probability_of_improvement([1, 2, 3], [1, 2, 3])[0] == 0.5
+    assert probability_of_improvement([4.0], [1.0, 2.0])[0] == 1.0
+    assert all(math.isnan(v) for v in probability_of_improvement([4.0], [1.0, 2.0])[1:])  # one run: no interval
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=80), rng.normal(size=80)
+    p, low, high = probability_of_improvement(x, y, reps=1000)
+    assert p == pytest.approx(0.5, abs=0.1) and low < 0.5 < high
+    u = scipy.stats.mannwhitneyu(x, y, alternative="greater").statistic
+    assert p == pytest.approx(u / (len(x) * len(y)))
+
+
+def test_curves_trimmed_to_common_length_and_single_run_without_band(loaded):
+    groups, _ = group_runs(loaded.runs)
+    binned = next(g for g in groups if g.name == BIN_LABEL)
+    stats = curve_statistics(binned.runs, "episode/reward", points=20)
+    assert stats.n == 3 and stats.x[-1] == 50 * (EPISODES - 10)  # the shortest run ends there
+    assert set(stats.trimmed) == {"logs/binned_dqn/Ant-v4_1", "logs/binned_dqn/Ant-v4_2"}
+    assert (
+        np.all(stats.low <= stats.mean + 1e-12) and np.all(stats.mean <= stats.high + 1e-12) and np.any(stats.high > stats.low)
+    )
+    single = curve_statistics([next(g for g in groups if g.name == STUDY_BIN).runs[0]], "episode/reward", points=20)
+    assert single.n == 1 and np.all(np.isnan(single.low))
+    report = analyse(loaded.runs, options=ReportOptions(metrics=FAST_METRICS, reps=200))
+    unequal = [p for p in report.problems if p.kind == "unequal length"]
+    assert len(unequal) == 1 and unequal[0].path == BIN_LABEL and unequal[0].severity == "trimmed"
+
+
+def test_figure_has_one_line_per_group_and_bands_only_for_several_runs(loaded):
+    report = analyse(loaded.runs, options=ReportOptions(metrics=["episode/reward"], reps=200))
+    series = [(g.name, s) for g, s in report.curves["episode/reward"]]
+    fig, ax = plt.subplots()
+    draw_curves(ax, "episode/reward", series, group_colors([name for name, _ in series]), "steps")
+    labels = [line.get_label() for line in ax.lines]
+    assert sorted(labels) == sorted(
+        [f"{LEX_LABEL} (n=3)", f"{BIN_LABEL} (n=3)", f"{STUDY_BIN} (1 run, no interval)", f"{STUDY_LEX} (1 run, no interval)"]
+    )
+    assert sum(isinstance(c, PolyCollection) for c in ax.collections) == 2
+    lex_line = next(line for line in ax.lines if line.get_label().startswith(LEX_LABEL))
+    assert lex_line.get_ydata()[-1] > 10  # the LexDQN return rises to about 14: level 2 times the weights 1 + 5 + 1
+    plt.close(fig)
+
+
+# --- the whole report -----------------------------------------------------------------------------------------------
+
+
+def test_report_command_writes_everything(runs_folder, tmp_path, capsys):
+    out = tmp_path / "report"
+    argv = [str(runs_folder), "-o", str(out), "--metrics", *FAST_METRICS, "--reps", "300", "--no-progress", "--jobs", "2"]
+    assert report_main(argv) == 0
+    assert "8 runs in 4 groups" in capsys.readouterr().out
+    for metric in ("episode-reward", "episode-FWD", "test_phase-return", "sheet"):
+        assert (out / "figures" / f"{metric}.png").stat().st_size > 1000
+        assert (out / "figures" / f"{metric}.svg").read_text().lstrip().startswith("<?xml")
+    assert len(list((out / "paths").glob("*.png"))) == 4
+    for table in ("runs", "groups", "improvement", "problems"):
+        assert (out / "tables" / f"{table}.csv").is_file() and (out / "tables" / f"{table}.md").read_text().startswith("# ")
+    page = (out / "report.html").read_text()
+    for group in (LEX_LABEL, BIN_LABEL, STUDY_BIN, STUDY_LEX):
+        assert html.escape(group) in page
+    assert "http://" not in page.replace("http://www.w3.org", "") and "https://" not in page  # nothing fetched
+    assert page.count("data:image/png;base64,") == 3 + 1 + 4  # metric figures, sheet, paths
+    summary = json.loads((out / "summary.json").read_text())
+    assert {g["name"] for g in summary["groups"]} == {LEX_LABEL, BIN_LABEL, STUDY_BIN, STUDY_LEX}
+    improvement = pd.read_csv(out / "tables" / "improvement.csv")
+    # the LexDQN group beats the scalar one of the same env on each of its objectives, HLT, FWD, CST, every time
+    rows = improvement[improvement["lexicographic"] == LEX_LABEL]
+    assert list(rows["scalar"]) == [BIN_LABEL] * 3 and list(rows["objective"]) == ["HLT", "FWD", "CST"]
+    assert (rows[["probability", "low", "high"]] == 1.0).all().all()
+    # the study's runs compare among themselves (env "Ant"), on the one objective both have
+    study = improvement[improvement["lexicographic"] == STUDY_LEX]
+    assert list(study["objective"]) == ["HLT"] and study["low"].isna().all()  # one run each: no interval
+    assert "(1 run)" in (out / "tables" / "groups.md").read_text()
+
+
+def test_report_command_rejects_bad_options(runs_folder, tmp_path, capsys):
+    assert report_main([str(runs_folder), "-o", str(tmp_path / "x"), "--where", "colour=red", "--no-progress"]) == 2
+    assert "no run has the key 'colour'" in capsys.readouterr().err
+    assert report_main([str(runs_folder), "-o", str(tmp_path / "x"), "--final-fraction", "0", "--no-progress"]) == 2
+    assert not (tmp_path / "x").exists()
+
+
+def test_numpy_fallback_gives_rliable_numbers(monkeypatch):
+    pytest.importorskip("rliable")
+    from sb3_lex.analysis import aggregate
+
+    scores, other = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0], [2.0, 7.0, 1.0, 8.0]
+
+    def estimates():
+        stats = aggregate.aggregate_scores(scores, reps=100)
+        return stats.iqm, stats.mean, stats.median, aggregate.probability_of_improvement(scores, other, reps=100)[0]
+
+    assert aggregate.STATS_BACKEND == "rliable"
+    with_rliable = estimates()
+    monkeypatch.setattr(aggregate, "_rliable_metrics", None)
+    assert estimates() == pytest.approx(with_rliable)
+    assert with_rliable[0] == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))  # IQM: the middle four of eight
