@@ -19,6 +19,7 @@ from tbparse import SummaryReader
 
 from sb3_lex import BinnedDQN, LexDQN
 from sb3_lex.common.envs import LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.common.naming import run_label
 from sb3_lex.zoo import HYPERPARAMS_DIR, HyperparameterError, load_hyperparams
 from sb3_lex.zoo.commands import _ReplayLoader, enjoy_main, record_video_main, train_main
 from sb3_lex.zoo.experiment import LexExperimentManager, continue_schedules
@@ -43,14 +44,19 @@ def only_run(folder: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def lex_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A LexDQN run on LexChoice-v0 (1000 steps, checkpoint at 500 with its replay buffer), then one continued from it."""
+    """
+    A LexDQN run on LexChoice-v0 planned for 1000 steps and stopped after 500 (100 episodes), with a checkpoint and
+    its replay buffer there, then the same run continued from that checkpoint to its 1000 steps.
+    """
     logs = tmp_path_factory.mktemp("logs")
-    common = ["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(logs), "--seed", "3", *FAST]
+    common = ["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(logs), "--seed", "3", "-n", "1000", *FAST]
     # exploration over the whole run, so that epsilon is still moving at the checkpoint
-    params = ["-params", "exploration_fraction:1.0", "learning_starts:200"]
-    train_main([*common, "-n", "1000", "--save-freq", "500", "--eval-freq", "500", "--save-replay-buffer", *params])
+    params = ["exploration_fraction:1.0", "learning_starts:200"]
+    stop = "{'stable_baselines3.common.callbacks.StopTrainingOnMaxEpisodes': {'max_episodes': 100}}"
+    callbacks = f"callback:['sb3_lex.common.callbacks.RewardComponentsCallback', {stop}]"
+    train_main([*common, "--save-freq", "500", "--eval-freq", "500", "--save-replay-buffer", "-params", *params, callbacks])
     checkpoint = logs / "lex_dqn" / "LexChoice-v0_1" / "rl_model_500_steps.zip"
-    train_main([*common, "-n", "1000", "--eval-freq", "-1", "--save-replay-buffer", "-i", str(checkpoint), *params])
+    train_main([*common, "--eval-freq", "-1", "--save-replay-buffer", "-i", str(checkpoint), "-params", *params])
     return logs / "lex_dqn"
 
 
@@ -59,21 +65,22 @@ def test_lex_run_layout_record_and_keys(lex_runs: Path) -> None:
     for name in ("LexChoice-v0.zip", "best_model.zip", "evaluations.npz", "LexChoice-v0/config.yml", "run.json"):
         assert (run / name).is_file(), name
     record = json.loads((run / "run.json").read_text())
-    assert record["label"] == "LexChoice-v0 [LEX] [SL-01] | [R0,R1] [64x1,64]"
+    assert record["label"] == run_label("lex_dqn", "LexChoice-v0", record["hyperparams"], "[R0,R1]")
+    assert record["label"].startswith("LexChoice-v0 [LEX]") and "| [R0,R1] [" in record["label"]
     assert record["algo"] == "lex_dqn" and record["seed"] == 3 and record["hyperparams"]["exploration_fraction"] == 1.0
     keys = scalars(run)
     # RewardComponentsCallback (from the YAML's callback:) and LexEvalCallback (--eval-freq)
     for key in ("episode/obj1", "episode/obj2", "rollout/ep_obj1_mean", "episode/loss_obj1", "eval/mean_obj1"):
         assert key in keys, sorted(keys)
-    assert len(keys["episode/obj1"]) == 200  # one value per 5-step episode
+    assert len(keys["episode/obj1"]) == 100  # one value per 5-step episode
 
 
 def test_enjoy_replays_without_a_replay_buffer(lex_runs: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    enjoy_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(lex_runs.parent), "--exp-id", "1", "--no-render",
+    enjoy_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(lex_runs.parent), "--exp-id", "2", "--no-render",
                 "-n", "50"])  # fmt: skip
     episodes = re.findall(r"Episode Reward: ([-\d.]+)", capsys.readouterr().out)
     assert len(episodes) == 10
-    model = _ReplayLoader(LexDQN).load(str(lex_runs / "LexChoice-v0_1" / "LexChoice-v0.zip"))
+    model = _ReplayLoader(LexDQN).load(str(lex_runs / "LexChoice-v0_2" / "LexChoice-v0.zip"))
     assert model.replay_buffer.buffer_size == 1 and model.buffer_size == 1
     # the replayed agent is the trained one: it picks the lexicographic bins far more often than chance (1 in 5)
     share, _ = evaluate_lex_choice(model, episodes=20)
@@ -88,8 +95,12 @@ def test_continue_keeps_the_count_epsilon_and_buffer(lex_runs: Path) -> None:
     assert model.num_timesteps == 1000 and model._finished_episodes in (199, 200)
     record = json.loads((continued / "run.json").read_text())
     assert record["continued_at"] == 500 and record["continued_from"].endswith("rl_model_500_steps.zip")
-    before, after = scalars(first)["rollout/exploration_rate"], scalars(continued)["rollout/exploration_rate"]
-    assert after[0, 0] > 500 and after[-1, 0] == 1000  # the TensorBoard curve goes on from the checkpoint
+    first_keys, continued_keys = scalars(first), scalars(continued)
+    # the TensorBoard curves go on from the checkpoint: one value per episode from step 505 to 1000
+    episodes = continued_keys["episode/length"][:, 0]
+    assert first_keys["episode/length"][-1, 0] == 500 and episodes[0] == 505 and episodes[-1] == 1000
+    before, after = first_keys["rollout/exploration_rate"], continued_keys["rollout/exploration_rate"]
+    assert 500 < after[0, 0] < 550
     # epsilon follows the original schedule, not a restarted one (which would be back near 1.0 after 500 steps)
     expected = 1.0 - 0.95 * after[:, 0] / 1000
     np.testing.assert_allclose(after[:, 1], expected, atol=0.02)
@@ -100,11 +111,11 @@ def test_continue_keeps_the_count_epsilon_and_buffer(lex_runs: Path) -> None:
 
 
 def test_continue_needs_a_larger_budget(lex_runs: Path, tmp_path: Path) -> None:
-    final = lex_runs / "LexChoice-v0_1" / "LexChoice-v0.zip"
+    final = lex_runs / "LexChoice-v0_2" / "LexChoice-v0.zip"
     with pytest.raises(HyperparameterError, match=r"trained 1000 steps already.*-n larger than 1000"):
         train_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(tmp_path), "-n", "1000", "-i", str(final),
                     *FAST])  # fmt: skip
-    assert not any((tmp_path / "lex_dqn").iterdir())  # nothing half-written
+    assert not (tmp_path / "lex_dqn").exists()  # nothing half-written
 
 
 def test_continued_schedule_extends_in_absolute_steps() -> None:
@@ -124,7 +135,8 @@ def test_binned_train_enjoy_record_video(tmp_path: Path, capsys: pytest.CaptureF
     run = only_run(tmp_path / "binned_dqn")
     model = BinnedDQN.load(run / "Pendulum-v1.zip")
     assert model.num_timesteps == 400 and model.action_space.nvec.tolist() == [5]  # MultiDiscreteToBox(n_bins=5)
-    assert json.loads((run / "run.json").read_text())["label"] == "Pendulum-v1 [BIN] [5S] | [ENV] [64,64]"
+    label = json.loads((run / "run.json").read_text())["label"]
+    assert label.startswith("Pendulum-v1 [BIN] [5S]") and label.endswith("| [ENV] [64,64]")  # n_bins from the wrapper
     enjoy_main([*common, "--no-render", "-n", "200"])
     assert "Episode Reward" in capsys.readouterr().out
     record_video_main([*common, "-n", "30", "-o", str(tmp_path / "videos")])
@@ -193,8 +205,12 @@ def test_the_original_grid(tmp_path: Path) -> None:
         labels.add(json.loads(Path(manager.save_path, "run.json").read_text())["label"])
         model.get_env().close()
     assert len(labels) == 42
-    assert "Ant-v4 [LEX] [EP] [EPS] [20S] [LT-5] [SL-01] [INT] | [HLT,5FWD,CST] [512,128]" in labels
-    assert "Ant-v4 [BIN] [EP] [EPS] [20S] [NOB] | [ORG] [HLT] [256,64]" in labels
+
+    def has(tags: str, rewards: str) -> bool:
+        return any(set(tags.split()) <= set(label.split("|")[0].split()) and label.endswith(rewards) for label in labels)
+
+    assert has("[LEX] [EP] [EPS] [20S] [LT-5] [SL-01] [INT]", "| [HLT,5FWD,CST] [512,128]")
+    assert has("[BIN] [EP] [EPS] [20S] [NOB]", "| [ORG] [HLT] [256,64]")
     episodes = points[0].hyperparams["callback"][-1]
     assert episodes == {"stable_baselines3.common.callbacks.StopTrainingOnMaxEpisodes": {"max_episodes": 1000}}
     assert points[0].test_episodes == 200

@@ -361,16 +361,35 @@ class LexExperimentManager(ExperimentManager):
         return env
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
-        model = super()._load_pretrained_agent(hyperparams, env)
+        """
+        rl_zoo3's loading of ``-i``, with the replay buffer that belongs to the model: a checkpoint's own
+        (``rl_model_replay_buffer_<steps>_steps.pkl``), never the run's final ``replay_buffer.pkl`` beside it.
+        """
+        print("Loading pretrained agent")
+        hyperparams = {key: value for key, value in hyperparams.items() if key not in ("policy", "policy_kwargs")}
+        model = ALGOS[self.algo].load(
+            self.trained_agent,
+            env=env,
+            seed=self.seed,
+            tensorboard_log=self.tensorboard_log,
+            verbose=self.verbose,
+            device=self.device,
+            **hyperparams,
+        )
         if self.n_timesteps <= model.num_timesteps:
             raise HyperparameterError(
                 f"{self.trained_agent} has trained {model.num_timesteps} steps already; with -i, -n is the run's total "
                 f"budget (now {self.n_timesteps}): give -n larger than {model.num_timesteps}"
             )
-        buffer = self._checkpoint_companion("replay_buffer")
-        if buffer is not None and hasattr(model, "load_replay_buffer"):
-            print(f"Loading the checkpoint's replay buffer {buffer}")
+        if _CHECKPOINT.fullmatch(self.trained_agent):
+            buffer = self._checkpoint_companion("replay_buffer")
+        else:
+            buffer = Path(self.trained_agent).parent / "replay_buffer.pkl"
+        if buffer is not None and buffer.is_file() and hasattr(model, "load_replay_buffer"):
+            print(f"Loading the replay buffer {buffer}")
             model.load_replay_buffer(buffer, truncate_last_traj=self.truncate_last_trajectory)
+        elif hasattr(model, "replay_buffer"):
+            print(f"{self.trained_agent} has no saved replay buffer (--save-replay-buffer): continuing with an empty one")
         continue_schedules(model, self.n_timesteps)
         self._run_extra.update(continued_from=os.path.abspath(self.trained_agent), continued_at=model.num_timesteps)
         return model
