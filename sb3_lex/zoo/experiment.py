@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+import rl_zoo3.exp_manager
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS, get_class_by_name
@@ -56,6 +57,8 @@ COMMAND_KEYS = {"env": "--env", "seed": "--seed", "verbose": "--verbose", "devic
 BOX_WRAPPER = "MultiDiscreteToBox"
 OBJECTIVES_WRAPPER = "MultiObjectiveReward"
 _CHECKPOINT = re.compile(r"(?P<prefix>.*)_(?P<steps>\d+)_steps\.zip")
+# rl_zoo3 evaluates string values (policy_kwargs: "dict(activation_fn=nn.ReLU)") in its exp_manager's namespace
+_EVAL_NAMESPACE = vars(rl_zoo3.exp_manager)
 
 
 def constructor_parameters(algo_class: type) -> set[str]:
@@ -153,16 +156,6 @@ def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> No
             raise HyperparameterError(f"{source}: policy_kwargs {hyperparams['policy_kwargs']!r}: {error!r}") from None
     if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
         raise HyperparameterError(f"{source}: policy_kwargs must be a mapping, got {policy_kwargs!r}")
-
-
-def _eval_namespace() -> dict[str, Any]:
-    import torch as th
-    from torch import nn
-
-    return {"nn": nn, "th": th, "dict": dict}
-
-
-_EVAL_NAMESPACE = _eval_namespace()
 
 
 def with_n_bins(env_wrapper: Any, n_bins: int) -> list[Any]:
@@ -266,7 +259,7 @@ class LexExperimentManager(ExperimentManager):
             if not Path(self.config).is_file() and self.config.endswith((".yml", ".yaml")):
                 raise HyperparameterError(f"The hyperparameter file {self.config} does not exist")
             hyperparams, saved = super().read_hyperparameters()
-        if self.storage and self.study_name and self.trial_id is not None:
+        if self.storage and self.study_name and self.trial_id:  # the condition under which rl_zoo3 loads the trial
             n_bins = self.load_trial(self.storage, self.study_name, self.trial_id, convert=False).get("n_bins")
             if n_bins is not None and wrapper_kwargs(hyperparams.get("env_wrapper"), BOX_WRAPPER) is not None:
                 hyperparams["env_wrapper"] = saved["env_wrapper"] = with_n_bins(hyperparams["env_wrapper"], n_bins)
