@@ -148,6 +148,43 @@ def test_loss_matches_hand_computed_double_dqn_target():
     assert model.logger.name_to_value["train/loss"] == pytest.approx(expected.item(), rel=1e-5)
 
 
+@pytest.mark.parametrize("critic_target", ["min", "mean"])
+def test_twin_critics_loss_matches_hand_computed_target(critic_target):
+    kwargs = {**SMALL, "policy_kwargs": dict(net_arch=[32], n_critics=2)}
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, critic_target=critic_target, **kwargs)
+    model.learn(60)
+    data = model.replay_buffer.sample(16)
+    obs = data.observations
+    critics = model.q_net.critic_values(obs)
+    assert critics.shape == (16, 2, 8, 5)
+    # the greedy action uses the mean of the critics
+    th.testing.assert_close(model.q_net(obs), critics.mean(1))
+    assert not th.allclose(critics[:, 0], critics[:, 1])
+    with th.no_grad():
+        next_bins = model.q_net(data.next_observations).argmax(-1)  # the online critics' mean chooses
+        next_critics = model.q_net_target.critic_values(data.next_observations)
+        index = next_bins[:, None, :, None].expand(16, 2, 8, 1)
+        next_values = next_critics.gather(-1, index)[..., 0].mean(-1)  # (batch, critic)
+        next_values = next_values.amin(1) if critic_target == "min" else next_values.mean(1)
+        target = data.rewards[:, 0] + 0.9 * (1 - data.dones[:, 0]) * next_values
+        taken = data.actions.long()[:, None, :, None].expand(16, 2, 8, 1)
+        current = critics.gather(-1, taken)[..., 0].mean(-1)  # (batch, critic)
+    expected = th.nn.functional.smooth_l1_loss(current, target[:, None].expand(16, 2))
+    model.replay_buffer.sample = lambda *args, **kwargs: data
+    model.train(gradient_steps=1, batch_size=16)
+    assert model.logger.name_to_value["train/loss"] == pytest.approx(expected.item(), rel=1e-5)
+
+
+def test_twin_critics_options():
+    with pytest.raises(ValueError, match="n_critics"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(n_critics=0))
+    with pytest.raises(ValueError, match="critic_target"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", critic_target="max")
+    # one critic: the network and its output are as before
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
+    assert model.q_net.n_critics == 1 and model.q_net.q_net[-1].out_features == 11
+
+
 def test_episodic_exploration_and_episode_target_updates():
     env = gym.wrappers.TimeLimit(MultiDiscreteToBox(gym.make("Pendulum-v1").unwrapped, 3), max_episode_steps=10)
     model = BinnedDQN(

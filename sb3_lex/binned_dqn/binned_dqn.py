@@ -22,6 +22,7 @@ DEFAULT_N_BINS = 11
 DEFAULT_TOTAL_TIMESTEPS = 100_000
 EXPLORATION_SCHEDULES = ("linear", "episodic")
 DIM_COMBINATIONS = ("mean", "independent")
+CRITIC_TARGETS = ("min", "mean")
 
 
 def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
@@ -95,6 +96,8 @@ class BinnedDQN(OffPolicyAlgorithm):
     :param per_dimension_exploration: ``False`` (SB3's DQN): with probability epsilon the whole action is random;
         ``True`` (DecQN): each action dimension independently takes a random bin with probability epsilon, the
         others stay greedy
+    :param critic_target: with twin critics (``policy_kwargs=dict(n_critics=2)``), how their target values at the
+        next bins are combined: ``"min"`` (clipped double Q, as TD3) or ``"mean"``
     :param dim_combination: how the per-dimension values form the TD error: ``"mean"`` (BDQ / DecQN:
         ``Q(s, a) = mean_d Q_d(s, a_d)``, one target per transition) or ``"independent"`` (one TD target per dimension)
     :param max_grad_norm: The maximum value for the gradient clipping
@@ -143,6 +146,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         exploration_decay: float = 0.99,
         exploration_warmup_episodes: int = 0,
         per_dimension_exploration: bool = False,
+        critic_target: str = "min",
         dim_combination: str = "mean",
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
@@ -155,6 +159,7 @@ class BinnedDQN(OffPolicyAlgorithm):
     ) -> None:
         _check_choice("exploration_schedule", exploration_schedule, EXPLORATION_SCHEDULES)
         _check_choice("dim_combination", dim_combination, DIM_COMBINATIONS)
+        _check_choice("critic_target", critic_target, CRITIC_TARGETS)
         if target_update_interval != "episode" and not (
             isinstance(target_update_interval, int | np.integer) and target_update_interval >= 1
         ):
@@ -203,6 +208,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.exploration_decay = exploration_decay
         self.exploration_warmup_episodes = exploration_warmup_episodes
         self.per_dimension_exploration = per_dimension_exploration
+        self.critic_target = critic_target
         self.dim_combination = dim_combination
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs
@@ -315,10 +321,20 @@ class BinnedDQN(OffPolicyAlgorithm):
             with th.no_grad():
                 # Double DQN: the online network chooses the next bins, the target network values them
                 next_actions = self.q_net.select_bins(self.q_net(replay_data.next_observations))
-                next_q_values = self._action_values(self.q_net_target(replay_data.next_observations), next_actions)
+                next_critic_values = self.q_net_target.critic_values(replay_data.next_observations)
+                next_q_values = self._action_values(next_critic_values, next_actions)
+                # Twin critics: one target for both, from their min (or mean); one critic: the same tensor
+                next_q_values = next_q_values.amin(dim=1) if self.critic_target == "min" else next_q_values.mean(dim=1)
                 target_q_values = rewards + not_done_discounts * next_q_values
 
-            current_q_values = self._action_values(self.q_net(replay_data.observations), actions)
+            current_q_values = self._action_values(self.q_net.critic_values(replay_data.observations), actions)
+            n_critics = current_q_values.shape[1]
+            if n_critics == 1:
+                current_q_values = current_q_values[:, 0]
+            else:
+                # Every critic regresses to the shared target: critics count as more samples of the batch
+                current_q_values = current_q_values.flatten(0, 1)
+                target_q_values = target_q_values.repeat_interleave(n_critics, dim=0)
             loss = self._loss(current_q_values, target_q_values)
             losses.append(loss.item())
 

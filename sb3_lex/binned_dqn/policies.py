@@ -50,6 +50,8 @@ class BinnedQNetwork(BasePolicy):
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
     :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (as in
         DecQN / CQN); it keeps the trunk's features on one scale while the value targets grow
+    :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics, whose targets are combined as
+        the algorithm's ``critic_target`` says); the greedy action uses their mean
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -65,10 +67,13 @@ class BinnedQNetwork(BasePolicy):
         normalize_images: bool = True,
         bias: bool = True,
         layer_norm: bool = False,
+        n_critics: int = 1,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
+            raise ValueError(f"n_critics must be an int >= 1, got {n_critics!r}")
         if net_arch is None:
             net_arch = [64, 64]
         self.net_arch = net_arch
@@ -76,9 +81,10 @@ class BinnedQNetwork(BasePolicy):
         self.features_dim = features_dim
         self.bias = bias
         self.layer_norm = layer_norm
+        self.n_critics = n_critics
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
-        self.q_net = nn.Sequential(*self._make_mlp(int(np.prod(self.q_shape))))
+        self.q_net = nn.Sequential(*self._make_mlp(n_critics * int(np.prod(self.q_shape))))
         # Pad dimensions with fewer bins with -inf so that argmax never picks a bin that does not exist
         self.invalid_bins: th.Tensor | None
         if np.all(bins == self.n_bins):
@@ -100,15 +106,23 @@ class BinnedQNetwork(BasePolicy):
         """Shape of the Q-values of one observation."""
         return (self.action_dims, self.n_bins)
 
-    def forward(self, obs: PyTorchObs) -> th.Tensor:
+    def critic_values(self, obs: PyTorchObs) -> th.Tensor:
         """
         :param obs: Observation
-        :return: Q-values, shape ``(batch, *q_shape)``
+        :return: the Q-values of every critic, shape ``(batch, n_critics, *q_shape)``
         """
-        q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
+        q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, self.n_critics, *self.q_shape)
         if self.invalid_bins is not None:
             q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
         return q_values
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        :param obs: Observation
+        :return: Q-values (the mean of the critics), shape ``(batch, *q_shape)``
+        """
+        q_values = self.critic_values(obs)
+        return q_values[:, 0] if self.n_critics == 1 else q_values.mean(dim=1)
 
     def select_bins(self, q_values: th.Tensor) -> th.Tensor:
         """
@@ -132,6 +146,7 @@ class BinnedQNetwork(BasePolicy):
                 features_extractor=self.features_extractor,
                 bias=self.bias,
                 layer_norm=self.layer_norm,
+                n_critics=self.n_critics,
             )
         )
         return data
@@ -145,6 +160,7 @@ class BinnedDQNPolicy(DQNPolicy):
 
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
     :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm``
+    :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics)
     """
 
     q_net: BinnedQNetwork  # type: ignore[assignment]
@@ -165,10 +181,14 @@ class BinnedDQNPolicy(DQNPolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         bias: bool = True,
         layer_norm: bool = False,
+        n_critics: int = 1,
         **q_net_kwargs: Any,
     ) -> None:
-        # Read by make_q_net(), which DQNPolicy.__init__ calls
+        # Read by make_q_net(), which DQNPolicy.__init__ calls; n_critics only when used, so that networks that do
+        # not take it (LexQNetwork) still build
         self.q_net_kwargs = {"bias": bias, "layer_norm": layer_norm, **q_net_kwargs}
+        if n_critics != 1:
+            self.q_net_kwargs["n_critics"] = n_critics
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW):
             # One fused kernel instead of a Python loop over the parameters: ~10% of a gradient step on CPU
             optimizer_kwargs = {"fused": True}
