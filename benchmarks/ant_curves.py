@@ -77,6 +77,15 @@ def main() -> None:
     fig.savefig(args.output, dpi=110)
     print(f"Wrote {args.output}")
 
+    keys = ("return", "FWD", "HLT", "CST", "length")
+    header = " | ".join(keys)
+    print(f"\n| configuration (final: 10 greedy episodes per seed) | seeds | {header} | per seed (return / FWD / length) |")
+    print("|---" * (len(keys) + 3) + "|")
+    for name, runs in groups.items():
+        means = " | ".join(f"{np.mean([run[k] for run in runs]):.1f}" for k in keys)
+        per_seed = "; ".join(f"s{run['seed']}: {run['return']:.0f} / {run['FWD']:.0f} / {run['length']:.0f}" for run in runs)
+        print(f"| {name} | {len(runs)} | {means} | {per_seed} |")
+
     print(f"\n| configuration | return after {args.seconds:.0f} s of training (per seed) | mean |")
     print("|---|---|---|")
     for name, runs in groups.items():
