@@ -109,6 +109,7 @@ def main() -> None:
     )
     parser.add_argument("--jobs", type=int, default=2, help="processes writing the runs")
     parser.add_argument("--repeats", type=int, default=1, help="times the report is timed")
+    parser.add_argument("--out", type=Path, default=None, help="where to keep the report (default: a temp folder)")
     parser.add_argument("report_args", nargs=argparse.REMAINDER, help="extra arguments for the report, after --")
     args = parser.parse_args()
     extra = [a for a in args.report_args if a != "--"]
@@ -118,7 +119,7 @@ def main() -> None:
         written = write_runs(folder, args.runs, args.episodes, args.seeds, args.jobs)
         print(f"{args.runs} runs x {args.episodes} episodes in {folder} (written or found in {written:.0f} s)")
         for repeat in range(args.repeats):
-            out = Path(temporary) / f"report_{repeat}"
+            out = (args.out or Path(temporary)) / f"report_{repeat}"
             load = os.getloadavg()[0]
             wall, cpu, summary = time_report(folder, out, extra)
             print(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import datetime
 import html
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -145,6 +146,8 @@ def _figures(report: Report, figures: dict[str, Path]) -> str:
         parts.append(f"<h3>{_e(family)}/</h3>")
         for metric in metrics:
             note = "lower is better" if lower_is_better(metric) else "higher is better"
+            if re.search(r"obj\d+", metric):
+                note += "; obj<k> is each group's own k-th objective, which differs between groups of different objectives"
             parts.append(f"<figure>{_image(figures[metric], metric)}<figcaption>{_e(metric)} ({note})</figcaption></figure>")
     return "".join(parts) or "<p>No figures.</p>"
 

@@ -138,7 +138,8 @@ class Report:
     :param improvement_table: probability of improvement of lexicographic over scalar groups, per objective
     :param options: the options used
     :param group_end: each group's common length (the step its curves and final scores stop at)
-    :param timings: seconds spent loading, analysing, drawing, writing (set by :func:`write_report`)
+    :param timings: wall and CPU seconds (worker processes included) spent loading, analysing, drawing, writing (set by
+        :func:`write_report`)
     """
 
     runs: list[Run]
@@ -589,26 +590,36 @@ def write_report(
     """
     from sb3_lex.analysis.html import render_html
 
-    clock = time.perf_counter()
+    def cpu_seconds() -> float:
+        # this process and its finished worker processes (each phase's pool has exited when its lap is taken)
+        try:
+            import resource
+        except ImportError:  # not on Windows: this process only
+            return time.process_time()
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + children.ru_utime + children.ru_stime
+
+    clock, cpu_clock = time.perf_counter(), cpu_seconds()
     timings: dict[str, float] = {}
 
     def lap(phase: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[phase] = round(now - clock, 3)
-        clock = now
+        nonlocal clock, cpu_clock
+        now, cpu_now = time.perf_counter(), cpu_seconds()
+        timings[f"{phase}_s"] = round(now - clock, 3)
+        timings[f"{phase}_cpu_s"] = round(cpu_now - cpu_clock, 3)
+        clock, cpu_clock = now, cpu_now
 
     loaded = sources if isinstance(sources, LoadResult) else load_runs(sources, reader=reader, jobs=jobs, progress=progress)
-    lap("load_s")
+    lap("load")
     report = analyse(loaded.runs, loaded.problems, options)
-    lap("analyse_s")
+    lap("analyse")
     out_path = Path(out)
     out_path.mkdir(parents=True, exist_ok=True)
     figures, sheet, paths = _write_figures(report, out_path, jobs)
-    lap("figures_s")
+    lap("figures")
     tables = _write_tables(report, out_path / "tables")
     (out_path / "report.html").write_text(render_html(report, figures, sheet, paths), encoding="utf-8")
-    lap("tables_html_s")
+    lap("tables_html")
     report.timings = timings
     summary = {
         "stats_backend": STATS_BACKEND,
