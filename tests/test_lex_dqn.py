@@ -5,6 +5,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
+from tbparse import SummaryReader
 
 from sb3_lex import LexDQN, MultiObjectiveReward
 from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
@@ -39,6 +40,11 @@ def test_objective_count_errors():
         (dict(lex_update="sum"), "lex_update"),
         (dict(selection="union"), "selection"),
         (dict(slack=-0.1), "slack"),
+        (dict(slack=[0.1, 0.1]), r"slack has 2 values, but 2 objectives with selection='sequential' need 1"),
+        (dict(absolute_slack=[0.1], selection="intersection"), r"absolute_slack has 1 values.* need 2"),
+        (dict(td_error_slack=float("inf")), "td_error_slack"),
+        (dict(td_error_slack="1"), "td_error_slack"),
+        (dict(td_error_decay=1.0), "td_error_decay"),
         (dict(loss_threshold=float("nan")), "loss_threshold"),
         (dict(n_steps=0), "n_steps"),
     ],
@@ -116,7 +122,7 @@ def test_joint_rule_trains_every_objective():
 
 
 def test_loss_matches_hand_computed_lexicographic_target():
-    model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, **SMALL)
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, td_error_slack=0.0, **SMALL)
     model.learn(100)
     data = model.replay_buffer.sample(16)
     with th.no_grad():
@@ -211,7 +217,9 @@ def test_reward_space_of_lex_choice_env():
 
 def test_ant_with_defaults():
     model = LexDQN("MlpPolicy", MultiObjectiveReward(gym.make("Ant-v4"), "[5FWD,HLT,CST]")).learn(2000)
-    assert (model.n_objectives, model.lex_update, model.selection, model.slack) == (3, "joint", "sequential", 0.01)
+    assert (model.n_objectives, model.lex_update, model.selection) == (3, "joint", "sequential")
+    assert (model.slack, model.absolute_slack, model.td_error_slack) == (0.01, 0.0, 1.0)
+    assert model.q_net.tracks_td_error and model.q_net.td_error_updates.item() == model._n_updates
     assert model._n_updates == (2000 - 100) // 4
     assert model.replay_buffer.rewards[:2000, 0].shape == (2000, 3)
 
@@ -229,3 +237,91 @@ def test_missing_bins_of_uneven_dimensions_are_never_chosen(selection):
     actions = policy._predict(th.randn(500, 4, generator=th.Generator().manual_seed(0)))
     assert actions[:, 0].max() <= 1 and actions[:, 1].max() <= 6
     assert len(actions[:, 1].unique()) > 2  # the wide dimension does use its bins
+
+
+def test_td_error_slack_drives_the_double_dqn_target():
+    """The next action of the target is chosen with the TD-error slack in effect before the step, which the step
+    then updates from the TD errors of its own batch (no extra forward pass)."""
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.0, td_error_slack=2.0, **SMALL)
+    model.learn(100)
+    net = model.q_net
+    assert net.td_error_updates.item() == model._n_updates > 0
+    rms = net.td_error_rms()
+    # sequential, K = 2: only objective 1 has a preferred set, so only its slack is in effect
+    assert (rms > 0).all() and net.effective_absolute_slacks == pytest.approx((2.0 * rms[0].item(), 0.0))
+    # Give objective 1 a slack that keeps most bins, so that a wrong slack would change the next actions
+    # rms 0.5 after the bias correction: slack 2 * 0.5
+    net.td_error_mean_square.fill_(0.25 * (1 - 0.99 ** net.td_error_updates.item()))
+    net._refresh_slacks()
+    assert net.effective_absolute_slacks[0] == pytest.approx(1.0)
+    data = model.replay_buffer.sample(16)
+    with th.no_grad():
+        q_next = net(data.next_observations)
+        next_bins = lexicographic_argmax(q_next, 0.0, "sequential", absolute_slack=[1.0, 0.0])
+        assert not th.equal(next_bins, lexicographic_argmax(q_next, 0.0)), "the slack must matter on this batch"
+        index = next_bins[:, None, :, None].expand(-1, 2, -1, 1)
+        next_values = model.q_net_target(data.next_observations).gather(-1, index)[..., 0].mean(-1)
+        target = data.rewards + 0.9 * (1 - data.dones) * next_values
+        current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
+        current = net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
+        expected = [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
+        ms_before, steps = net.td_error_mean_square.clone(), net.td_error_updates.item()
+    model.replay_buffer.sample = lambda *args, **kwargs: data
+    model.train(gradient_steps=1, batch_size=16)
+    np.testing.assert_allclose(model.objective_losses[0], expected, rtol=1e-5)
+    expected_ms = 0.99 * ms_before + 0.01 * (target - current).square().mean(0)
+    np.testing.assert_allclose(net.td_error_mean_square.numpy(), expected_ms.numpy(), rtol=1e-5)
+    assert net.td_error_updates.item() == steps + 1
+    assert model.logger.name_to_value["train/td_error_rms_obj1"] == pytest.approx(net.td_error_rms()[0].item())
+
+
+def test_slack_options_survive_save_load(tmp_path):
+    model = LexDQN(
+        "MlpPolicy", ant(), n_bins=3, slack=[0.05, 0.0], absolute_slack=(0.0, 0.2), td_error_slack=[1.5, 0.5],
+        td_error_decay=0.9, seed=0, **SMALL,
+    )  # fmt: skip
+    model.learn(120)
+    model.save(tmp_path / "lex.zip")
+    loaded = LexDQN.load(tmp_path / "lex.zip", env=model.get_env())
+    # (JSON gives the tuple back as a list)
+    for net in (loaded.q_net, loaded.q_net_target):
+        expanded = ((0.05, 0.0, 0.0), (0.0, 0.2, 0.0), (1.5, 0.5, 0.0))  # the last objective has none (sequential)
+        assert (net.relative_slacks, net.absolute_slacks, net.td_error_slacks, net.td_error_decay) == (*expanded, 0.9)
+    given = [list(v) for v in (loaded.slack, loaded.absolute_slack, loaded.td_error_slack)]
+    assert given == [[0.05, 0.0], [0.0, 0.2], [1.5, 0.5]]
+    assert th.equal(loaded.q_net.td_error_mean_square, model.q_net.td_error_mean_square)
+    assert loaded.q_net.td_error_updates.item() == model._n_updates
+    # the floats the selection reads are rebuilt from the loaded statistics
+    assert loaded.q_net.effective_absolute_slacks == pytest.approx(model.q_net.effective_absolute_slacks)
+    assert loaded.q_net.effective_absolute_slacks[1] > 0.2
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(32)]))
+    np.testing.assert_array_equal(loaded.predict(obs.numpy(), deterministic=True)[0], model.predict(obs.numpy(), True)[0])
+
+
+def _preferred_bins_logged(tmp_path, **kwargs):
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), tensorboard_log=str(tmp_path), seed=0, **{**SMALL, **kwargs})
+    model.learn(300, log_interval=1)
+    scalars = SummaryReader(str(tmp_path)).scalars
+    return {tag: values["value"].to_numpy() for tag, values in scalars.groupby("tag") if "preferred_bins" in tag}
+
+
+def test_preferred_set_sizes_are_logged(tmp_path, one_thread):
+    # A slack that keeps every bin: all 5 bins of each dimension are preferred at every greedy step
+    logged = _preferred_bins_logged(tmp_path / "wide", absolute_slack=1e9)
+    assert set(logged) == {"rollout/preferred_bins_obj1"}  # sequential, K = 2: the last objective has no set
+    assert len(logged["rollout/preferred_bins_obj1"]) > 20 and (logged["rollout/preferred_bins_obj1"] == 5.0).all()
+    # No slack: one bin, unless values tie exactly; intersection: both objectives have a preferred set
+    logged = _preferred_bins_logged(tmp_path / "tight", slack=0.0, selection="intersection")
+    assert set(logged) == {"rollout/preferred_bins_obj1", "rollout/preferred_bins_obj2"}
+    for sizes in logged.values():
+        assert len(sizes) > 20 and (sizes == 1.0).all()
+
+
+def test_the_original_rule_has_no_other_tolerance():
+    # slack=0.01, td_error_slack=0: exactly the relative rule, no TD-error statistics in the state
+    original = LexDQN("MlpPolicy", LexChoiceEnv(), slack=0.01, td_error_slack=0, **SMALL)
+    assert not original.q_net.tracks_td_error and "q_net.td_error_mean_square" not in original.policy.state_dict()
+    assert original.q_net.relative_slacks == (0.01, 0.0) and original.q_net.effective_absolute_slacks == (0.0, 0.0)
+    original.learn(60)
+    assert original.q_net.effective_absolute_slacks == (0.0, 0.0)
+    assert "q_net.td_error_mean_square" in LexDQN("MlpPolicy", LexChoiceEnv(), **SMALL).policy.state_dict()

@@ -4,14 +4,24 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples
 from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
 from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
-from sb3_lex.common.selection import SELECTION_RULES
-from sb3_lex.lex_dqn.policies import CnnPolicy, LexDQNPolicy, LexQNetwork, MlpPolicy
+from sb3_lex.common.selection import SELECTION_RULES, SlackSpec, preferred_set_sizes
+from sb3_lex.lex_dqn.policies import (
+    DEFAULT_ABSOLUTE_SLACK,
+    DEFAULT_SLACK,
+    DEFAULT_TD_ERROR_DECAY,
+    DEFAULT_TD_ERROR_SLACK,
+    CnnPolicy,
+    LexDQNPolicy,
+    LexQNetwork,
+    MlpPolicy,
+)
 
 LEX_UPDATES = ("joint", "threshold")
 
@@ -33,9 +43,20 @@ class LexDQN(BinnedDQN):
         ``"threshold"`` (the original study): back-propagate only the first objective's loss that is not below
         ``loss_threshold`` (the last one if all are)
     :param loss_threshold: the threshold of the ``"threshold"`` rule
-    :param slack: relative tolerance of each objective's preferred bins: ``Q >= max - slack * |max|``
+    :param slack: relative tolerance of each objective's preferred bins, a fraction of ``|m|``: objective k keeps
+        the bins with ``Q_k >= m - slack * |m| - absolute_slack - td_error_slack * rms_k``, ``m`` the best value
+        that the earlier objectives left it. Each of the three slacks is one number >= 0 for every objective, or a
+        list with one per objective but the last (``"sequential"``; all K with ``"intersection"``). The three
+        tolerances add up; the original study's rule (the previous default) is ``slack=0.01, td_error_slack=0``
     :param selection: ``"sequential"`` (default, each objective refines what the earlier ones allow) or
         ``"intersection"`` (the original study: intersect the preferred sets, falling back to objective 1's)
+    :param absolute_slack: absolute tolerance, in units of each objective's Q-values
+    :param td_error_slack: tolerance in units of each objective's own value uncertainty: ``rms_k`` is the running
+        root mean square of objective k's TD errors, updated at every gradient step from the batch's errors (no
+        extra forward pass) and saved with the network (0 before the first gradient step). The default 1 with
+        ``slack=0.01`` is the best setting of ``benchmarks/lex_choice.py``
+    :param td_error_decay: weight of the past in that running mean, in (0, 1): it averages over the last
+        ~``1 / (1 - td_error_decay)`` gradient steps
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -52,8 +73,11 @@ class LexDQN(BinnedDQN):
         n_objectives: int | None = None,
         lex_update: str = "joint",
         loss_threshold: float = 0.5,
-        slack: float = 0.01,
+        slack: SlackSpec = DEFAULT_SLACK,
         selection: str = "sequential",
+        absolute_slack: SlackSpec = DEFAULT_ABSOLUTE_SLACK,
+        td_error_slack: SlackSpec = DEFAULT_TD_ERROR_SLACK,
+        td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -61,14 +85,23 @@ class LexDQN(BinnedDQN):
         _check_choice("selection", selection, SELECTION_RULES)
         if not (math.isfinite(loss_threshold) and loss_threshold >= 0):
             raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
-        if not (math.isfinite(slack) and slack >= 0):
-            raise ValueError(f"slack must be a finite number >= 0, got {slack}")
+        if not 0.0 < td_error_decay < 1.0:
+            raise ValueError(f"td_error_decay must lie in (0, 1), got {td_error_decay}")
+        slacks = dict(slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack)
+        for name, value in slacks.items():
+            # The count per objective is checked once K is known (_setup_model); the values here
+            values = list(value) if isinstance(value, list | tuple) else [value]
+            if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in values):
+                raise ValueError(f"{name} must be a finite number >= 0 or a list of them, got {value!r}")
         super().__init__(policy, env, _init_setup_model=False, **kwargs)
         self.n_objectives = n_objectives
         self.lex_update = lex_update
         self.loss_threshold = loss_threshold
         self.slack = slack
         self.selection = selection
+        self.absolute_slack = absolute_slack
+        self.td_error_slack = td_error_slack
+        self.td_error_decay = td_error_decay
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
         self.objective_losses = np.zeros((0, 0), dtype=np.float32)
         if _init_setup_model:
@@ -111,6 +144,9 @@ class LexDQN(BinnedDQN):
             "n_objectives": self.n_objectives,
             "slack": self.slack,
             "selection": self.selection,
+            "absolute_slack": self.absolute_slack,
+            "td_error_slack": self.td_error_slack,
+            "td_error_decay": self.td_error_decay,
         }
         with warnings.catch_warnings():
             # OffPolicyAlgorithm warns that n_steps is ignored with a replay_buffer_class: here it chose the class
@@ -124,6 +160,8 @@ class LexDQN(BinnedDQN):
     def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
         # One Huber loss per objective, shape (K,)
         losses = F.smooth_l1_loss(current_q_values, target_q_values, reduction="none").mean(dim=(0, 2))
+        # The TD-error slack's statistics, from the errors this step computes anyway
+        self.q_net.update_td_error_statistics(target_q_values - current_q_values)
         values = losses.detach().cpu().numpy()
         if self.lex_update == "joint":
             self._step_losses.append(values)
@@ -145,3 +183,17 @@ class LexDQN(BinnedDQN):
                 # record_mean skips None: the mean is over the steps that back-propagated objective k
                 self.logger.record_mean(f"train/loss_obj{k}", float(loss) if trained else None)
                 self.logger.record_mean(f"train/update_share_obj{k}", float(trained))
+        if self.q_net.tracks_td_error:
+            for k, rms in enumerate(self.q_net.td_error_rms().tolist(), start=1):
+                self.logger.record(f"train/td_error_rms_obj{k}", rms)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # The preferred-set diagnostics: recorded at the rollout steps that computed a greedy action
+        self.q_net.last_preferred = None
+        actions = super()._sample_action(learning_starts, action_noise, n_envs)
+        if self.q_net.last_preferred is not None:
+            for k, size in enumerate(preferred_set_sizes(self.q_net.last_preferred).tolist(), start=1):
+                self.logger.record_mean(f"rollout/preferred_bins_obj{k}", size)
+        return actions

@@ -3,22 +3,47 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, NatureCNN
+from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
 from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, BinnedQNetwork
-from sb3_lex.common.selection import SELECTION_RULES, lexicographic_argmax
+from sb3_lex.common.selection import (
+    SELECTION_RULES,
+    LexicographicChoice,
+    SlackSpec,
+    lexicographic_selection,
+    per_objective_slacks,
+    td_error_scale,
+    update_td_error_mean_square,
+)
+
+# LexDQN's defaults (the best of benchmarks/lex_choice.py); the original study's rule is slack=0.01 alone
+DEFAULT_SLACK = 0.01
+DEFAULT_ABSOLUTE_SLACK = 0.0
+DEFAULT_TD_ERROR_SLACK = 1.0
+DEFAULT_TD_ERROR_DECAY = 0.99
 
 
 class LexQNetwork(BinnedQNetwork):
     """
     Binned Q-network with one head per objective on a shared trunk: output shape ``(batch, K, D, n_bins)``.
-    The greedy action is the lexicographic choice of :func:`~sb3_lex.common.selection.lexicographic_argmax`.
+    The greedy action is the lexicographic choice of :func:`~sb3_lex.common.selection.lexicographic_selection`.
+
+    Objective k's preferred bins are those with ``Q_k >= m - slack_k * |m| - absolute_slack_k
+    - td_error_slack_k * rms_k``, ``m`` the best value left to it and ``rms_k`` the running root mean square of its
+    TD errors (:meth:`update_td_error_statistics`, kept in registered buffers when ``td_error_slack`` is used).
+    Each slack is one number for all objectives or a list with one per objective that has a preferred set (all
+    but the last under ``"sequential"``, all under ``"intersection"``).
 
     Takes the arguments of :class:`~sb3_lex.binned_dqn.policies.BinnedQNetwork`, plus:
 
     :param n_objectives: number K of objectives, in priority order
-    :param slack: relative tolerance of each objective's preferred bins (>= 0)
+    :param slack: relative tolerance (>= 0), a fraction of ``|m|``
     :param selection: ``"sequential"`` (default) or ``"intersection"`` (the original study's rule)
+    :param absolute_slack: absolute tolerance (>= 0), in units of the objective's Q-values
+    :param td_error_slack: tolerance (>= 0) in units of the objective's running RMS TD error
+    :param td_error_decay: weight of the past in that running mean, in (0, 1): it averages over the last
+        ~``1 / (1 - td_error_decay)`` gradient steps
     """
 
     def __init__(
@@ -33,40 +58,102 @@ class LexQNetwork(BinnedQNetwork):
         bias: bool = True,
         layer_norm: bool = False,
         n_objectives: int = 1,
-        slack: float = 0.01,
+        slack: SlackSpec = DEFAULT_SLACK,
         selection: str = "sequential",
+        absolute_slack: SlackSpec = DEFAULT_ABSOLUTE_SLACK,
+        td_error_slack: SlackSpec = DEFAULT_TD_ERROR_SLACK,
+        td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
     ) -> None:
         if isinstance(n_objectives, bool) or not isinstance(n_objectives, int) or n_objectives < 1:
             raise ValueError(f"n_objectives must be an int >= 1, got {n_objectives!r}")
         if selection not in SELECTION_RULES:
             raise ValueError(f"selection must be one of {SELECTION_RULES}, got {selection!r}")
-        if not slack >= 0:
-            raise ValueError(f"slack must be >= 0, got {slack}")
+        if not 0.0 < td_error_decay < 1.0:
+            raise ValueError(f"td_error_decay must lie in (0, 1), got {td_error_decay}")
+        # Checked and expanded to K floats each (the last unused under "sequential")
+        self.relative_slacks = per_objective_slacks("slack", slack, n_objectives, selection)
+        self.absolute_slacks = per_objective_slacks("absolute_slack", absolute_slack, n_objectives, selection)
+        self.td_error_slacks = per_objective_slacks("td_error_slack", td_error_slack, n_objectives, selection)
         # Read by q_shape while the parent builds the output layer
-        self.n_objectives, self.slack, self.selection = n_objectives, float(slack), selection
+        self.n_objectives, self.selection = n_objectives, selection
+        self.slack, self.absolute_slack, self.td_error_slack = slack, absolute_slack, td_error_slack
+        self.td_error_decay = td_error_decay
         super().__init__(
             observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images, bias,
             layer_norm,
         )
+        self.tracks_td_error = any(self.td_error_slacks)
+        if self.tracks_td_error:
+            self.register_buffer("td_error_mean_square", th.zeros(n_objectives))
+            self.register_buffer("td_error_updates", th.zeros(()))
+            self.register_load_state_dict_post_hook(lambda module, incompatible_keys: module._refresh_slacks())
+        # The absolute tolerance in effect per objective, as Python floats: the selection reads them at every call,
+        # and they change only when the TD-error statistics do
+        self.effective_absolute_slacks = self.absolute_slacks
+        # The preferred sets of the last greedy step (_predict), for LexDQN's diagnostics
+        self.last_preferred: list[th.Tensor] | None = None
 
     @property
     def q_shape(self) -> tuple[int, ...]:
         return (self.n_objectives, self.action_dims, self.n_bins)
 
-    def select_bins(self, q_values: th.Tensor) -> th.Tensor:
+    def td_error_rms(self) -> th.Tensor:
+        """:return: each objective's running root mean square TD error, ``(K,)`` (zeros if it is not tracked)"""
+        if not self.tracks_td_error:
+            return th.zeros(self.n_objectives)
+        return td_error_scale(self.td_error_mean_square, self.td_error_updates, self.td_error_decay)
+
+    def update_td_error_statistics(self, td_errors: th.Tensor) -> None:
+        """
+        Fold one batch of TD errors into the running statistics (a no-op unless ``td_error_slack`` is used).
+
+        :param td_errors: ``(batch, K, ...)``, target minus current value
+        """
+        if self.tracks_td_error:
+            update_td_error_mean_square(self.td_error_mean_square, self.td_error_updates, td_errors, self.td_error_decay)
+            self._refresh_slacks()
+
+    def _refresh_slacks(self) -> None:
+        rms = self.td_error_rms().tolist()
+        self.effective_absolute_slacks = tuple(
+            a + c * s for a, c, s in zip(self.absolute_slacks, self.td_error_slacks, rms, strict=True)
+        )
+
+    def choose(self, q_values: th.Tensor) -> LexicographicChoice:
+        """
+        The lexicographic choice under this network's rule and slacks.
+
+        :param q_values: ``(batch, K, D, n_bins)``
+        :return: the chosen bins ``(batch, D)`` and the preferred sets
+        """
         # forward() already padded missing bins with -inf, which no preferred set or argmax picks
-        return lexicographic_argmax(q_values, self.slack, self.selection)
+        return lexicographic_selection(q_values, self.relative_slacks, self.selection, None, self.effective_absolute_slacks)
+
+    def select_bins(self, q_values: th.Tensor) -> th.Tensor:
+        return self.choose(q_values).bins
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        choice = self.choose(self(observation))
+        self.last_preferred = choice.preferred
+        return choice.bins
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(n_objectives=self.n_objectives, slack=self.slack, selection=self.selection)
+        data.update(
+            n_objectives=self.n_objectives,
+            slack=self.slack,
+            selection=self.selection,
+            absolute_slack=self.absolute_slack,
+            td_error_slack=self.td_error_slack,
+            td_error_decay=self.td_error_decay,
+        )
         return data
 
 
 class LexDQNPolicy(BinnedDQNPolicy):
     """
     LexDQN policy: :class:`~sb3_lex.binned_dqn.policies.BinnedDQNPolicy` with a :class:`LexQNetwork`.
-    ``n_objectives``, ``slack`` and ``selection`` are passed through to the network.
+    ``n_objectives``, ``selection`` and the slacks are passed through to the network.
     """
 
     q_net: LexQNetwork  # type: ignore[assignment]
