@@ -15,10 +15,11 @@ import numpy as np
 import optuna
 import pytest
 import yaml
+from stable_baselines3.common.env_util import make_vec_env
 from tbparse import SummaryReader
 
 from sb3_lex import BinnedDQN, LexDQN
-from sb3_lex.common.envs import LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.common.envs import LexChoiceEnv
 from sb3_lex.common.naming import run_label
 from sb3_lex.zoo import HYPERPARAMS_DIR, HyperparameterError, load_hyperparams
 from sb3_lex.zoo.commands import _ReplayLoader, enjoy_main, record_video_main, train_main
@@ -78,13 +79,20 @@ def test_lex_run_layout_record_and_keys(lex_runs: Path) -> None:
 def test_enjoy_replays_without_a_replay_buffer(lex_runs: Path, capsys: pytest.CaptureFixture[str]) -> None:
     enjoy_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(lex_runs.parent), "--exp-id", "2", "--no-render",
                 "-n", "50"])  # fmt: skip
-    episodes = re.findall(r"Episode Reward: ([-\d.]+)", capsys.readouterr().out)
-    assert len(episodes) == 10
+    replayed = [float(r) for r in re.findall(r"Episode Reward: ([-\d.]+)", capsys.readouterr().out)]
+    assert len(replayed) == 10
     model = _ReplayLoader(LexDQN).load(str(lex_runs / "LexChoice-v0_2" / "LexChoice-v0.zip"))
     assert model.replay_buffer.buffer_size == 1 and model.buffer_size == 1
-    # the replayed agent is the trained one: it picks the lexicographic bins far more often than chance (1 in 5)
-    share, _ = evaluate_lex_choice(model, episodes=20)
-    assert share > 0.4
+    # the replayed agent is the trained one: its greedy returns on the env enjoy built (seed 0) are enjoy's
+    env = make_vec_env(LexChoiceEnv, n_envs=1, seed=0)
+    returns, episode_return, obs = [], 0.0, env.reset()
+    while len(returns) < 10:
+        obs, reward, done, _ = env.step(model.predict(obs, deterministic=True)[0])
+        episode_return += float(reward[0])
+        if done[0]:
+            returns, episode_return = [*returns, round(episode_return, 2)], 0.0
+    np.testing.assert_allclose(replayed, returns, atol=0.006)
+    assert len(set(replayed)) > 1  # contexts vary: not a constant that any agent would match
 
 
 def test_continue_keeps_the_count_epsilon_and_buffer(lex_runs: Path) -> None:
@@ -203,6 +211,14 @@ def test_the_original_grid(tmp_path: Path) -> None:
         model, _ = manager.setup_experiment()
         assert model.q_net.action_dims == 8 and model.q_net.n_bins == 20 and model.get_env().observation_space.shape == (27,)
         labels.add(json.loads(Path(manager.save_path, "run.json").read_text())["label"])
+        if point.group == "lex_original":  # the study's rules
+            assert (model.lex_update, model.selection, model.loss_threshold) == (
+                "threshold",
+                "intersection",
+                float(point.tags["loss_threshold"][3:]) / 10,
+            )
+        elif point.group == "lex_default":
+            assert (model.lex_update, model.selection) == ("joint", "sequential")
         model.get_env().close()
     assert len(labels) == 42
 

@@ -83,20 +83,24 @@ groups:
         BIAS: {}
         NOB: {policy_kwargs: {bias: false}}
       size: *sizes
-  # Lexicographic, the study's rules: loss-threshold update, intersection selection, slack 0.01 (20 points)
+  # Lexicographic, the study's rules: loss-threshold update, intersection selection, slack 0.01 relative to each
+  # objective's best value and no other tolerance (20 points)
   lex_original:
     algo: lex_dqn
     hyperparams:
       lex_update: threshold
       selection: intersection
       slack: 0.01
+      absolute_slack: 0.0
+      td_error_slack: 0.0
     axes:
       order: *orders
       loss_threshold:
         LT-5: {loss_threshold: 0.5}
         LT-3: {loss_threshold: 0.3}
       size: *sizes
-  # The same orders with LexDQN's default rules (joint update, sequential selection), for the comparison (10 points)
+  # The same orders with LexDQN's default rules (joint update, sequential selection, its default TD-error slack),
+  # for the comparison (10 points)
   lex_default:
     algo: lex_dqn
     hyperparams:
