@@ -183,7 +183,7 @@ def test_samplers_give_constructor_arguments() -> None:
 
 def make_manager(algo: str, env_id: str, log_folder: Path, **kwargs: object) -> LexExperimentManager:
     args = argparse.Namespace(algo=algo, env=env_id)
-    config = str(HYPERPARAMS_DIR / f"{algo}.yml")
+    config = str(HYPERPARAMS_DIR / f"{algo}.yml") if algo in ("binned_dqn", "lex_dqn") else None  # None: rl_zoo3's
     return LexExperimentManager(args, algo, env_id, str(log_folder), eval_freq=-1, config=config, verbose=0, **kwargs)
 
 
@@ -197,6 +197,15 @@ def test_every_yaml_entry_builds(tmp_path: Path) -> None:
             if algo == "lex_dqn":
                 assert model.n_objectives == model.get_env().get_attr("reward_space")[0].shape[0]
             model.get_env().close()
+
+
+def test_sb3_algorithms_run_through_the_same_manager(tmp_path: Path) -> None:
+    register()
+    manager = make_manager("dqn", "CartPole-v1", tmp_path, hyperparams={"buffer_size": 100})
+    model, _ = manager.setup_experiment()  # rl_zoo3's dqn.yml (policy_kwargs written as a string)
+    record = json.loads(Path(manager.save_path, "run.json").read_text())
+    assert record["label"].startswith("CartPole-v1 [DQN] | [ENV] [256,64]") and record["hyperparams"]["buffer_size"] == 100
+    model.get_env().close()
 
 
 def test_the_original_grid(tmp_path: Path) -> None:

@@ -427,6 +427,8 @@ class LexExperimentManager(ExperimentManager):
         :return: the record (see :func:`sb3_lex.common.naming.make_run_record`)
         """
         constructor = {key: value for key, value in saved_hyperparams.items() if key not in ZOO_KEYS}
+        if isinstance(constructor.get("policy_kwargs"), str):  # rl_zoo3's own files write "dict(net_arch=[64, 64])"
+            constructor["policy_kwargs"] = eval(constructor["policy_kwargs"], _EVAL_NAMESPACE)
         bins = wrapper_kwargs(self.env_wrapper_spec, BOX_WRAPPER)
         if bins is not None and "n_bins" in bins:
             constructor["n_bins"] = bins["n_bins"]
