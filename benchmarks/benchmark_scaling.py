@@ -13,6 +13,7 @@ machine's load average before each is printed, because other processes on the ma
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -20,7 +21,9 @@ import time
 from pathlib import Path
 
 
-def wall_time(grid_args: list[str], seeds: str, timesteps: int, workers: int, executor: str, output: Path) -> float:
+def wall_time(
+    grid_args: list[str], seeds: str, timesteps: int, workers: int, executor: str, output: Path
+) -> tuple[float, float]:
     """
     :param grid_args: the grid and its ``--points`` filter
     :param seeds: the seeds
@@ -28,18 +31,22 @@ def wall_time(grid_args: list[str], seeds: str, timesteps: int, workers: int, ex
     :param workers: runs at once
     :param executor: ``local`` or ``ray``
     :param output: a fresh output folder
-    :return: the wall time of ``sb3-lex benchmark`` (seconds); it must end with every run done
+    :return: the wall time of ``sb3-lex benchmark`` and the CPU time of all its processes (seconds; a local Ray's
+        own processes are not children, so not counted); it must end with every run done
     """
     command = [
         sys.executable, "-m", "sb3_lex", "benchmark", *grid_args, "--seeds", seeds, "--timesteps", str(timesteps),
         "--test-episodes", "5", "--workers", str(workers), "--executor", executor, "--no-report", "-o", str(output),
     ]  # fmt: skip
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     result = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     if result.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}")
-    return seconds
+    return seconds, cpu
 
 
 def main() -> None:
@@ -54,15 +61,20 @@ def main() -> None:
     grid_args = [args.grid, "--points", args.points]
     configurations = [("local", 1), ("local", 2)] + ([] if args.no_ray else [("ray", 2)])
     times: dict[str, float] = {}
+    cpu: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="benchmark_scaling_") as folder:
         for executor, workers in configurations:
             load = os.getloadavg()[0]
             key = f"{executor}-{workers}"
-            times[key] = wall_time(grid_args, args.seeds, args.timesteps, workers, executor, Path(folder) / key)
-            print(f"{executor:5s} {workers} worker(s): {times[key]:7.1f} s  (load average before: {load:.2f})", flush=True)
+            times[key], cpu[key] = wall_time(grid_args, args.seeds, args.timesteps, workers, executor, Path(folder) / key)
+            print(f"{executor:5s} {workers} worker(s): {times[key]:7.1f} s wall, {cpu[key]:7.1f} s CPU "
+                  f"(load average before: {load:.2f})", flush=True)  # fmt: skip
     efficiency = times["local-1"] / (2 * times["local-2"])
     print(f"scaling efficiency (1 -> 2 workers): {efficiency:.2f} (goal >= 0.9)")
-    results = {"seconds": times, "scaling_efficiency": efficiency}
+    # CPU work per run is what parallel workers cannot share: equal CPU at 1 and 2 workers means the runner adds no
+    # work of its own, so that on an otherwise idle machine the wall time halves
+    print(f"CPU time 2 workers / 1 worker: {cpu['local-2'] / cpu['local-1']:.2f}")
+    results = {"seconds": times, "cpu_seconds": cpu, "scaling_efficiency": efficiency, "load_average": os.getloadavg()[0]}
     if "ray-2" in times:
         overhead = times["ray-2"] - times["local-2"]
         results["ray_overhead_seconds"] = overhead

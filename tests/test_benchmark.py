@@ -157,7 +157,8 @@ def test_pool_of_two_workers_reports_a_crash_and_retries_only_it(tmp_path: Path,
     output = tmp_path / "runs"
     first = _benchmark(str(tiny_grid), "--workers", "2", "-o", str(output), "--report-args", REPORT_ARGS)
     assert first.returncode == 1, first.stdout + first.stderr  # a run failed
-    assert [_state(output, name)["status"] for name in ("scalar__s0", "lex_16__s0", "broken__s0")] == ["done", "done", "failed"]
+    statuses = [_state(output, name)["status"] for name in ("scalar__s0", "lex_16__s0", "broken__s0")]
+    assert statuses == ["done", "done", "failed"]
     assert "negative dimension -5" in _state(output, "broken__s0")["error"]  # the end of its log
     summary = json.loads((output / "summary.json").read_text())
     assert summary["failed"] == ["broken__s0"] and summary["report"]["status"] == "written"

@@ -20,6 +20,8 @@ from sb3_lex.benchmark.execute import RunResult, execute_run, mark_failed
 from sb3_lex.benchmark.runs import BenchmarkError, BenchmarkRun
 
 ResultCallback = Callable[[RunResult], None]
+#: Ray's switch between a single-node Ray on localhost ("0") and one that other machines can join
+LOCAL_ONLY_ENV_VAR = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 
 
 class LocalExecutor:
@@ -102,10 +104,19 @@ class RayExecutor:
             raise BenchmarkError(f"--workers must be an integer >= 1, got {workers!r}")
         if isinstance(max_retries, bool) or not isinstance(max_retries, int) or max_retries < 0:
             raise BenchmarkError(f"--max-retries must be an integer >= 0, got {max_retries!r}")
+        if address is None:
+            # A single-node Ray: every server on 127.0.0.1 instead of all interfaces (without it, the GCS and the
+            # raylet listen on 0.0.0.0 even with node_ip_address 127.0.0.1). Read by Ray when imported, and by the
+            # processes a local Ray starts.
+            os.environ[LOCAL_ONLY_ENV_VAR] = "0"
         try:
             import ray
         except ImportError:
             raise BenchmarkError('--executor ray needs Ray: pip install "sb3_lex[ray]"') from None
+        if address is None:
+            import ray._private.ray_constants as ray_constants
+
+            ray_constants.ENABLE_RAY_CLUSTER = False  # in case Ray was imported before the variable was set
         self.ray = ray
         self.address, self.cpus_per_run, self.workers = address, cpus_per_run, workers
         self.max_retries, self.dashboard = max_retries, dashboard
@@ -124,7 +135,10 @@ class RayExecutor:
             return
         kwargs: dict[str, Any] = {"log_to_driver": False, "configure_logging": False}
         if self.address is not None:
-            self.ray.init(address=self.address, **kwargs)
+            try:
+                self.ray.init(address=self.address, **kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as error:
+                raise BenchmarkError(f"cannot join the Ray cluster at --address {self.address}: {error}") from None
         else:
             self.ray.init(
                 num_cpus=self.workers or os.cpu_count(),

@@ -260,6 +260,8 @@ def run_benchmark(
         folder.write_identity(run.identity())
         _release_if_abandoned(folder)
     to_do = [run for run in runs if RunFolder(output / run.name).read_state().status != DONE]
+    if to_do and hasattr(executor, "start"):
+        executor.start()  # a Ray cluster knows its CPUs once joined: the estimate of the time left needs them
     progress = Progress(runs, output, executor.parallelism, stream)
     progress.show(f"{len(runs)} runs in {output}: {len(runs) - len(to_do)} done already (skipped), {len(to_do)} to run "
                   f"on the {executor.name} executor")  # fmt: skip
