@@ -242,6 +242,22 @@ def test_damaged_event_files_are_reported_and_the_rest_analysed(runs_folder, tmp
     assert "truncated event file" in page and "corrupt event file" in page and "empty event file" in page
 
 
+def test_unsafe_zoo_config_is_reported_not_loaded(runs_folder, tmp_path):
+    run = tmp_path / "Ant-v4_1"
+    shutil.copytree(runs_folder / "logs" / "lex_dqn" / "Ant-v4_1", run)
+    (run / "run.json").unlink()
+    marker = tmp_path / "executed"
+    (run / "Ant-v4").mkdir()
+    (run / "Ant-v4" / "config.yml").write_text(f'!!python/object/apply:os.system ["touch {marker}"]\n')
+    result = load_runs([run], jobs=1, progress=False)
+    assert [p.kind for p in result.problems] == ["unsafe params"] and not marker.exists()
+    assert len(result.runs) == 1 and result.runs[0].tags.source == "folder name"
+    # rl_zoo3's own config.yml is read with the one extra tag it needs
+    (run / "Ant-v4" / "config.yml").write_text("!!python/object/apply:collections.OrderedDict\n- - - batch_size\n    - 32\n")
+    loaded_run = load_runs([run], jobs=1, progress=False).runs[0]
+    assert loaded_run.tags.hyperparams["batch_size"] == 32 and loaded_run.tags.source == "params + folder name"
+
+
 # --- selection, grouping, ranking -----------------------------------------------------------------------------------
 
 

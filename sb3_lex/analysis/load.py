@@ -392,20 +392,26 @@ def _params_file(folder: Path) -> Path | None:
     return candidates[0] if candidates else None
 
 
+def _zoo_config(folder: Path) -> Path | None:
+    """rl_zoo3 keeps a run's hyperparameters in ``<run>/<env>/config.yml`` (with an OrderedDict tag)."""
+    return next((p for p in sorted(folder.glob("*/config.yml")) if p.is_file()), None)
+
+
 def _looks_like_label(name: str) -> bool:
     return "[" in name and "]" in name
 
 
 def _run_root(event_dir: Path, top: Path) -> Path:
-    """The run an event file belongs to: the nearest folder with a run.json, else with a params file, else the
-    folder just below a study-label folder (its timestamp folder), else the event file's own folder."""
+    """The run an event file belongs to: the nearest folder with a run.json, else with a params file (or rl_zoo3's
+    ``<env>/config.yml``), else the folder just below a study-label folder (its timestamp folder), else the event
+    file's own folder."""
     chain = [event_dir, *event_dir.parents]
     chain = chain[: chain.index(top) + 1] if top in chain else [event_dir]
     for folder in chain:
         if (folder / RUN_RECORD).is_file():
             return folder
     for folder in chain:
-        if _params_file(folder) is not None:
+        if _params_file(folder) is not None or _zoo_config(folder) is not None:
             return folder
     for folder in chain:
         if _looks_like_label(folder.name):
@@ -471,14 +477,14 @@ def _tags_for(root: Path, hparams: dict[str, Any], problems: list[LoadProblem]) 
     if isinstance(hparams.get("label"), str):
         label_source = hparams["label"]
     tags = parse_label(label_source)
-    params_path = _params_file(root)
+    params_path = _params_file(root) or _zoo_config(root)
     params: dict[str, Any] = {}
     if params_path is not None:
         try:
             params = load_params_file(params_path)
             tags.source = "params + folder name"
         except UnsafeFileError as error:
-            problems.append(LoadProblem(str(params_path), "unsafe params", str(error)))
+            problems.append(LoadProblem(str(params_path), "unsafe params", f"{error}; tags from the folder name only"))
         except (ValueError, OSError) as error:
             problems.append(LoadProblem(str(params_path), "bad params", f"{error}; tags from the folder name only"))
     elif not record_path.is_file():

@@ -88,7 +88,10 @@ def draw_curves(
     ax.tick_params(labelsize=7)
     ax.grid(alpha=0.3)
     if legend and stats:
-        ax.legend(fontsize=6, loc="best")
+        if len(stats) > 6:  # many groups: beside the axes, not over the curves
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        else:
+            ax.legend(fontsize=6, loc="best")
 
 
 def draw_scores(

@@ -509,7 +509,13 @@ def _figure_jobs(report: Report, out: Path) -> tuple[list[Any], dict[int, tuple[
     options = report.options
     colors = group_colors([g.name for g in report.groups])
     x_label = "env timesteps" if options.x_axis == "timesteps" else "n-th value (episode)"
-    panels = [(m, "curve", [(g.name, s) for g, s in report.curves[m]]) for m in report.curve_metrics]
+    # legends list the groups best first, by the rank metric (as the original study's tool listed its runs)
+    ranked = [g.name for g, _ in report.scores.get(report.rank_metric, [])]
+    order = {name: i for i, name in enumerate(ranked + [g.name for g in report.groups if g.name not in ranked])}
+    panels = [
+        (m, "curve", sorted(((g.name, s) for g, s in report.curves[m]), key=lambda p: order[p[0]]))
+        for m in report.curve_metrics
+    ]
     panels += [(m, "score", [(g.name, s) for g, s in report.scores[m]]) for m in report.score_metrics]
     jobs, meaning = [], {}
     used: set[str] = set()
