@@ -12,9 +12,11 @@ components.
     # SB3's SAC with RL Zoo's Ant-v4 hyperparameters, same evaluation
     python benchmarks/ant_learning.py --algo sac --timesteps 100000 --seeds 0 1
 
-Hyperparameters: ``sb3_lex.demo.ANT_HYPERPARAMS`` updated by ``--hyperparams`` (JSON). As in RL Zoo's YAML,
-``n_bins`` sizes the action wrapper and ``normalize`` (true, or VecNormalize's kwargs) normalises observations
-(``norm_reward`` stays off: LexDQN reads reward vectors). Seeds run in parallel processes (``--workers``, one torch
+Hyperparameters: the Ant-v4 entry of ``zoo_hyperparams/<algo>.yml`` (the recipe ``sb3-lex train`` uses; RL Zoo's
+``hyperparams/sac.yml`` values for SAC) updated by ``--hyperparams`` (JSON). As in RL Zoo's YAML, ``n_bins`` (the
+entry's ``MultiDiscreteToBox`` wrapper) sizes the action wrapper and ``normalize`` (true, or VecNormalize's kwargs)
+normalises observations (``norm_reward`` stays off: LexDQN reads reward vectors). The entry's reward wrapper is
+replaced by ``--objectives``. Seeds run in parallel processes (``--workers``, one torch
 thread each); one JSON file per run, with the evaluation curve (every ``--eval-every`` steps, 5 episodes, and the
 training seconds spent until then), goes to ``--out``. ``benchmarks/ant_curves.py`` plots them.
 """
@@ -36,7 +38,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox, MultiObjectiveReward
-from sb3_lex.demo import ANT_HYPERPARAMS
+from sb3_lex.zoo import load_hyperparams
 
 ENV_ID = "Ant-v4"
 COMPONENTS = ("FWD", "HLT", "CST")
@@ -45,9 +47,25 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": Lex
 SAC_ZOO_HYPERPARAMS: dict[str, Any] = dict(learning_starts=10_000)
 
 
+def recipe(algo: str) -> dict[str, Any]:
+    """The YAML entry of Ant-v4 for ``algo`` as constructor kwargs, plus ``n_bins`` and ``normalize``."""
+    if algo == "sac":
+        return dict(SAC_ZOO_HYPERPARAMS)
+    entry = load_hyperparams(algo, ENV_ID)
+    for key in ("n_timesteps", "policy", "callback", "env_kwargs"):
+        entry.pop(key, None)
+    for wrapper in entry.pop("env_wrapper", []):
+        name, kwargs = next(iter(wrapper.items())) if isinstance(wrapper, dict) else (wrapper, {})
+        if name.endswith("MultiDiscreteToBox"):
+            entry["n_bins"] = kwargs["n_bins"]
+    return entry
+
+
 def _normalize_kwargs(normalize: bool | dict[str, Any]) -> dict[str, Any] | None:
     if normalize is False:
         return None
+    if not isinstance(normalize, bool | dict):
+        raise ValueError(f"normalize must be true, false or a dict of VecNormalize kwargs, got {normalize!r}")
     kwargs = {"norm_obs": True, "norm_reward": False, **({} if normalize is True else normalize)}
     if kwargs["norm_reward"]:
         raise ValueError("normalize: norm_reward must stay False (LexDQN reads reward vectors; evaluation uses raw rewards)")
@@ -112,7 +130,7 @@ class EvaluationCurve(BaseCallback):
 
 def run(config: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)
-    hyperparams = {**(SAC_ZOO_HYPERPARAMS if config["algo"] == "sac" else ANT_HYPERPARAMS), **config["hyperparams"]}
+    hyperparams = {**recipe(config["algo"]), **config["hyperparams"]}
     n_bins = hyperparams.pop("n_bins", None)
     normalize = _normalize_kwargs(hyperparams.pop("normalize", False))
     env = make_env(config["objectives"], n_bins, normalize)
@@ -143,7 +161,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--eval-every", type=int, default=50_000, help="steps between the curve's evaluations")
-    parser.add_argument("--hyperparams", type=json.loads, default={}, help="JSON overrides of demo.ANT_HYPERPARAMS")
+    parser.add_argument("--hyperparams", type=json.loads, default={}, help="JSON overrides of the YAML recipe")
     parser.add_argument("--tag", default="default", help="names this configuration in the output files")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="benchmarks/out")
