@@ -61,7 +61,7 @@ def recipe(algo: str) -> dict[str, Any]:
     return entry
 
 
-def _normalize_kwargs(normalize: bool | dict[str, Any]) -> dict[str, Any] | None:
+def normalize_kwargs(normalize: bool | dict[str, Any]) -> dict[str, Any] | None:
     if normalize is False:
         return None
     if not isinstance(normalize, bool | dict):
@@ -132,7 +132,7 @@ def run(config: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)
     hyperparams = {**recipe(config["algo"]), **config["hyperparams"]}
     n_bins = hyperparams.pop("n_bins", None)
-    normalize = _normalize_kwargs(hyperparams.pop("normalize", False))
+    normalize = normalize_kwargs(hyperparams.pop("normalize", False))
     env = make_env(config["objectives"], n_bins, normalize)
     model = ALGOS[config["algo"]]("MlpPolicy", env, seed=config["seed"], **hyperparams)
     curve = EvaluationCurve(config["eval_every"], 5, 20_000 + config["seed"])

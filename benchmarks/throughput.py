@@ -4,7 +4,9 @@ Training throughput (env steps per second) of sb3_lex's agents against SB3's DQN
 All agents train on Ant-v4 with the same network ([512, 128]), batch 128, train_freq 4, one torch thread.
 SB3's DQN acts on a ``Discrete(D * N)`` proxy of the binned action space, so that its network has the same
 output size and does the same work per step. Runs are interleaved (A B A B ...) so that drifts of the machine
-hit every agent alike; the figure reported is the median over repeats.
+hit every agent alike; the figure reported is the median over repeats. The "Ant recipe" rows train with the Ant-v4
+entries of ``zoo_hyperparams/`` instead (their bins, network, n-step returns, exploration and observation
+normalisation), with the same batch size and buffer as the others.
 
     python benchmarks/throughput.py --steps 20000 --repeats 3
 """
@@ -17,6 +19,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 import torch as th
+from ant_learning import make_env, normalize_kwargs, recipe
 from gymnasium import spaces
 from stable_baselines3 import DQN
 
@@ -68,7 +71,19 @@ def agents(args: argparse.Namespace) -> dict[str, Callable]:
         )
     except ImportError:
         pass
+    for algo, name, objectives in (("binned_dqn", "BinnedDQN", None), ("lex_dqn", "LexDQN", "[5FWD,HLT,CST]")):
+        made[f"{name} (Ant recipe)"] = lambda algo=algo, name=name, objectives=objectives: recipe_model(
+            algo, objectives, kwargs
+        )
     return made
+
+
+def recipe_model(algo: str, objectives: str | None, kwargs: dict) -> BinnedDQN:
+    from sb3_lex import LexDQN
+
+    hyperparams = {**recipe(algo), **{k: kwargs[k] for k in ("learning_starts", "buffer_size", "seed", "device")}}
+    env = make_env(objectives, hyperparams.pop("n_bins"), normalize_kwargs(hyperparams.pop("normalize", False)))
+    return (LexDQN if algo == "lex_dqn" else BinnedDQN)("MlpPolicy", env, **hyperparams)
 
 
 def steps_per_second(make_model: Callable, steps: int, learning_starts: int) -> float:
