@@ -17,7 +17,9 @@ import matplotlib.pyplot as plt
 from matplotlib.collections import PolyCollection
 
 from sb3_lex.analysis import (
+    Curve,
     ReportOptions,
+    Run,
     UnsafeFileError,
     aggregate_scores,
     analyse,
@@ -358,6 +360,13 @@ def test_curves_trimmed_to_common_length_and_single_run_without_band(loaded):
     )
     single = curve_statistics([next(g for g in groups if g.name == STUDY_BIN).runs[0]], "episode/reward", points=20)
     assert single.n == 1 and np.all(np.isnan(single.low))
+    # runs that do not overlap (a continued run logged to another folder) are never extrapolated into each other
+    early = Run(Path("a"), "early", parse_label("x"), {"m": Curve(np.arange(0, 1000, 10), np.ones(100))})
+    late = Run(Path("b"), "late", parse_label("x"), {"m": Curve(np.arange(2000, 3000, 10), np.full(100, 3.0))})
+    disjoint = curve_statistics([early, late], "m", points=31)
+    assert disjoint.x[0] == 0 and disjoint.x[-1] == 2990
+    assert np.all(disjoint.mean[disjoint.x < 950] == 1.0) and np.all(disjoint.mean[disjoint.x > 2050] == 3.0)
+    assert np.all(np.isnan(disjoint.low))  # never two runs at one x: no band
     report = analyse(loaded.runs, options=ReportOptions(metrics=FAST_METRICS, reps=200))
     unequal = [p for p in report.problems if p.kind == "unequal length"]
     assert len(unequal) == 1 and unequal[0].path == BIN_LABEL and unequal[0].severity == "trimmed"

@@ -16,6 +16,7 @@ import fnmatch
 import json
 import math
 import re
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -495,7 +496,8 @@ def _run_xy(curve: Curve, x_axis: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _binned(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Mean of y in the bin around each grid point; empty bins interpolated from their neighbours."""
+    """Mean of y in the bin around each grid point; empty bins inside the run's own x range interpolated from their
+    neighbours, bins outside it NaN (a run is never extrapolated)."""
     edges = np.concatenate([[-np.inf], (grid[1:] + grid[:-1]) / 2, [np.inf]])
     keep = (x >= grid[0] - 1e-9) & (x <= grid[-1] + 1e-9)
     index = np.searchsorted(edges, x[keep], side="right") - 1
@@ -504,8 +506,10 @@ def _binned(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
     result = np.full(len(grid), np.nan)
     filled = counts > 0
     result[filled] = sums[filled] / counts[filled]
-    if filled.any() and not filled.all():
-        result[~filled] = np.interp(grid[~filled], grid[filled], result[filled])
+    inside = (grid >= x[0] - (grid[1] - grid[0]) / 2) & (grid <= x[-1] + (grid[1] - grid[0]) / 2)
+    missing = inside & ~filled
+    if filled.any() and missing.any():
+        result[missing] = np.interp(grid[missing], grid[filled], result[filled])
     return result
 
 
@@ -519,9 +523,10 @@ def curve_statistics(
     seed: int = 0,
 ) -> CurveStats | None:
     """
-    Mean curve with a confidence band: each run's values averaged in ``points`` bins over the x range that all runs
-    cover (longer runs are trimmed to the shortest, and listed in ``trimmed``), then the mean over runs and a
-    percentile-bootstrap interval of that mean at each bin.
+    Mean curve with a confidence band: each run's values averaged in ``points`` bins up to the x where the shortest
+    run ends (longer runs are trimmed, and listed in ``trimmed``), then the mean over the runs that have data at each
+    bin (no run is extrapolated) and a percentile-bootstrap interval of that mean where two runs or more have data.
+    Runs that do not overlap at all are shown each over its own range.
 
     :param runs: the group's runs (those without the metric are left out)
     :param metric: the metric
@@ -547,23 +552,29 @@ def curve_statistics(
             data.append((run.name, x, y))
     if not data:
         return None
-    start = max(x[0] for _, x, _ in data)
+    start = min(x[0] for _, x, _ in data)
     end = min(x[-1] for _, x, _ in data)
-    if end <= start:
-        start, end = min(x[0] for _, x, _ in data), max(x[-1] for _, x, _ in data)
+    if end <= max(x[0] for _, x, _ in data):
+        # the runs do not overlap (e.g. a continued run logged to another folder): show each where it has data
+        end = max(x[-1] for _, x, _ in data)
     grid = np.linspace(start, end, points)
     per_run = np.stack([_binned(x, y, grid) for _, x, y in data])
     # a run is "trimmed" when it goes on more than one bin past the common end
     bin_width = (end - start) / (points - 1)
     trimmed = {name: float(x[-1]) for name, x, _ in data if x[-1] > end + bin_width}
-    mean = per_run.mean(axis=0)
-    if len(data) < 2:
-        low = high = np.full(points, np.nan)
-    else:
-        rng = np.random.default_rng(seed)
-        samples = per_run[rng.integers(0, len(data), size=(reps, len(data)))].mean(axis=1)
-        tail = 100 * (1 - confidence) / 2
-        low, high = np.percentile(samples, [tail, 100 - tail], axis=0)
+    covered = np.isfinite(per_run).sum(axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: no run covers that x
+        mean = np.nanmean(per_run, axis=0)
+        if len(data) < 2:
+            low = high = np.full(points, np.nan)
+        else:
+            rng = np.random.default_rng(seed)
+            samples = np.nanmean(per_run[rng.integers(0, len(data), size=(reps, len(data)))], axis=1)
+            tail = 100 * (1 - confidence) / 2
+            low, high = np.nanpercentile(samples, [tail, 100 - tail], axis=0)
+    # no band where fewer than two runs have data
+    low, high = np.where(covered >= 2, low, np.nan), np.where(covered >= 2, high, np.nan)
     return CurveStats(grid, per_run, mean, low, high, [name for name, _, _ in data], trimmed)
 
 
