@@ -42,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     budget.add_argument("--episodes", type=int, default=None, help="train every run this many episodes")
     parser.add_argument("--budget", default=None, help="a budget of the grid file (default: episodes, else its first)")
     parser.add_argument("--test-episodes", type=int, default=None, help="test-phase episodes (default: the budget's)")
-    parser.add_argument("--points", default=None, help="only the grid points whose name matches this regular expression")
+    parser.add_argument("--points", default=None,
+                        help="only the grid points whose name (or folder name) matches this regular expression")
     parser.add_argument("--checkpoint-every", type=int, default=DEFAULT_CHECKPOINT_EVERY,
                         help="env steps between checkpoints: what a killed run loses at most "
                         f"(default {DEFAULT_CHECKPOINT_EVERY})")

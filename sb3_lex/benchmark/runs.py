@@ -187,7 +187,7 @@ def expand(
     :param timesteps: train every run this many env steps (replaces the budget's; drops an episode budget)
     :param episodes: train every run this many episodes (the budget's ``n_timesteps`` stays an upper bound)
     :param test_episodes: greedy test episodes after training (None: the budget's ``test_episodes``, else 0)
-    :param points: a regular expression; only the points whose name it matches (``re.search``)
+    :param points: a regular expression; only the points whose name, or its folder-name form, it matches (``re.search``)
     :param checkpoint_every: env steps between checkpoints (what a killed run loses at most)
     :param train_args: more ``sb3-lex train`` arguments for every run
     :return: the runs, with unique folder names
@@ -216,7 +216,7 @@ def expand(
             pattern = re.compile(points)
         except re.error as error:
             raise BenchmarkError(f"--points {points!r} is not a regular expression: {error}") from None
-        grid_points = [point for point in grid_points if pattern.search(point.name)]
+        grid_points = [point for point in grid_points if pattern.search(point.name) or pattern.search(safe_name(point.name))]
     if not grid_points:
         raise BenchmarkError(f"the grid {grid} gives no run" + (f" whose point matches --points {points!r}" if points else ""))
     runs = []
