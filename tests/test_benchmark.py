@@ -131,6 +131,8 @@ def test_bad_grid_is_an_error_before_anything_runs(tmp_path: Path, tiny_grid: Pa
     assert benchmark_main([str(tiny_grid), "--seeds", "0-1", "-o", str(output), "--dry-run"]) == 0
     listing = capsys.readouterr().out
     assert listing.count("sb3-lex train --algo") == 4 and "lex_16__s1  [pending]" in listing
+    assert benchmark_main([str(tiny_grid), "--points", "^lex_16$", "-o", str(output), "--dry-run"]) == 0  # a folder name
+    assert capsys.readouterr().out.count("sb3-lex train --algo lex_dqn") == 1
     assert not output.exists()
 
 
@@ -140,6 +142,10 @@ def test_output_holding_other_runs_is_refused(tmp_path: Path, tiny_grid: Path, c
     RunFolder(output / run.name).write_identity({**run.identity(), "n_timesteps": 999})
     assert benchmark_main([str(tiny_grid), "--points", "scalar", "-o", str(output)]) == 2
     assert "differs in n_timesteps" in capsys.readouterr().err
+    (output / "lex_16__s0").mkdir()
+    (output / "lex_16__s0" / "notes.txt").write_text("someone else's work")
+    assert benchmark_main([str(tiny_grid), "--points", "lex", "-o", str(output)]) == 2
+    assert "not the folder of a benchmark run" in capsys.readouterr().err
 
 
 def test_resume_checkpoint_is_the_newest_complete_one(tmp_path: Path) -> None:

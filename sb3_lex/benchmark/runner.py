@@ -89,14 +89,23 @@ def check_identities(runs: Sequence[BenchmarkRun], output: Path) -> None:
     """
     :param runs: the runs
     :param output: the output folder
-    :raises BenchmarkError: when a run folder holds a run of other settings (another grid, budget, seed...)
+    :raises BenchmarkError: when a run folder holds a run of other settings (another grid, budget, seed...), or files
+        that no benchmark wrote (a fresh start would remove them)
     """
-    clashes = []
+    clashes, foreign = [], []
     for run in runs:
-        recorded = RunFolder(output / run.name).read_identity()
+        folder = RunFolder(output / run.name)
+        recorded = folder.read_identity()
+        if recorded is None and folder.path.is_dir() and any(folder.path.iterdir()):
+            foreign.append(str(folder.path))
         if recorded is not None and recorded != run.identity():
             keys = sorted(key for key in set(recorded) | set(run.identity()) if recorded.get(key) != run.identity().get(key))
             clashes.append(f"{run.name} (differs in {', '.join(keys)})")
+    if foreign:
+        raise BenchmarkError(
+            f"{', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}: not the folder of a benchmark run (no "
+            "benchmark/identity.json), and training would replace what is in it. Give another output folder (-o)."
+        )
     if clashes:
         raise BenchmarkError(
             f"{output} holds runs of other settings: {'; '.join(clashes[:5])}{' ...' if len(clashes) > 5 else ''}. "
