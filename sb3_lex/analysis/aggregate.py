@@ -572,7 +572,11 @@ def curve_statistics(
             rng = np.random.default_rng(seed)
             samples = np.nanmean(per_run[rng.integers(0, len(data), size=(reps, len(data)))], axis=1)
             tail = 100 * (1 - confidence) / 2
-            low, high = np.nanpercentile(samples, [tail, 100 - tail], axis=0)
+            low, high = np.full(points, np.nan), np.full(points, np.nan)
+            complete = np.isfinite(samples).all(axis=0)  # nanpercentile is slow: only where some runs lack data
+            low[complete], high[complete] = np.percentile(samples[:, complete], [tail, 100 - tail], axis=0)
+            if not complete.all():
+                low[~complete], high[~complete] = np.nanpercentile(samples[:, ~complete], [tail, 100 - tail], axis=0)
     # no band where fewer than two runs have data
     low, high = np.where(covered >= 2, low, np.nan), np.where(covered >= 2, high, np.nan)
     return CurveStats(grid, per_run, mean, low, high, [name for name, _, _ in data], trimmed)
