@@ -34,7 +34,8 @@ from sb3_lex.common.callbacks import (
 from sb3_lex.common.naming import make_run_record, read_run_record
 from sb3_lex.test_phase import DEFAULT_TEST_EPISODES, make_test_env, run_test_phase
 
-# Tuned on Ant-v4, see benchmarks/RESULTS.md
+# The starting values of the Ant study (benchmarks/RESULTS.md), without observation normalisation, which this
+# short demo does not set up; the tuned recipe is the Ant-v4 entry of zoo_hyperparams/, used by `sb3-lex train`
 ANT_HYPERPARAMS: dict[str, Any] = dict(
     n_bins=5,
     learning_rate=3e-4,

@@ -24,17 +24,22 @@ base:
           objectives: "5FWD+HLT+CST"
       - sb3_lex.MultiDiscreteToBox:
           n_bins: 5
+    # Observations normalised, rewards not (LexDQN reads reward vectors; `normalize: true` would scale rewards too)
+    normalize: {norm_obs: true, norm_reward: false}
     learning_rate: !!float 3e-4
     buffer_size: 200000
     learning_starts: 5000
     batch_size: 128
     gamma: 0.99
     train_freq: 4
-    target_update_interval: 2000
+    n_steps: 3
+    target_update_interval: 1000
     exploration_fraction: 0.2
     exploration_final_eps: 0.05
+    per_dimension_exploration: true
     policy_kwargs:
       net_arch: [512, 128]
+      layer_norm: true
     callback:
       - sb3_lex.common.callbacks.RewardComponentsCallback
   lex_dqn:

@@ -5,7 +5,8 @@
 # RewardComponentsCallback logs them (episode/<COMPONENT>, episode/obj<k>, rollout/ep_<COMPONENT>_mean), and its
 # `scalar_reward` says what the agent maximises ("env": the env's own reward; "sum": the weighted objectives).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md (sb3_lex.demo.ANT_HYPERPARAMS), on the env's own reward
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R1": observation normalisation, 3-step returns,
+# per-dimension exploration, LayerNorm, target copy every 1000 steps), on the env's own reward
 # (FWD + HLT + CST on Ant-v4), with 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
@@ -18,17 +19,22 @@ Ant-v4: &ant
         scalar_reward: env
     - sb3_lex.MultiDiscreteToBox:
         n_bins: 5
+  # Observations normalised, rewards not (LexDQN reads reward vectors; `normalize: true` would scale rewards too)
+  normalize: {norm_obs: true, norm_reward: false}
   learning_rate: !!float 3e-4
   buffer_size: 200000
   learning_starts: 5000
   batch_size: 128
   gamma: 0.99
   train_freq: 4
-  target_update_interval: 2000
+  n_steps: 3
+  target_update_interval: 1000
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
+  per_dimension_exploration: true
   policy_kwargs:
     net_arch: [512, 128]
+    layer_norm: true
 
 Ant-v5:
   <<: *ant
