@@ -13,7 +13,7 @@ import pandas as pd
 
 from sb3_lex.analysis.aggregate import STATS_BACKEND, lower_is_better
 from sb3_lex.analysis.plot import slug
-from sb3_lex.analysis.report import Report, interval_text
+from sb3_lex.analysis.report import Report, interval_text, ranked_rows
 
 __all__ = ["render_html"]
 
@@ -104,20 +104,7 @@ def _groups(report: Report, paths: dict[str, Path]) -> str:
 
 
 def _rank_table(report: Report) -> str:
-    pairs = report.scores.get(report.rank_metric, [])
-    rows = [
-        {
-            "rank": i,
-            "group": g.name,
-            "kind": g.kind,
-            "n": s.n,
-            "IQM [95% CI]": interval_text(s.iqm, *s.iqm_ci, s.n),
-            "mean [95% CI]": interval_text(s.mean, *s.mean_ci, s.n),
-            "median [95% CI]": interval_text(s.median, *s.median_ci, s.n),
-        }
-        for i, (g, s) in enumerate(pairs, start=1)
-    ]
-    return _table(pd.DataFrame(rows))
+    return _table(pd.DataFrame(ranked_rows(report.scores.get(report.rank_metric, []))))
 
 
 def _improvement(report: Report) -> str:

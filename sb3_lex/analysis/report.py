@@ -448,23 +448,27 @@ def interval_text(value: float, low: float, high: float, n: int) -> str:
     return f"{value:.4g} [{low:.4g}, {high:.4g}]"
 
 
+def ranked_rows(pairs: list) -> list[dict[str, object]]:
+    """:return: one row per (group, score) pair, in rank order, with the three aggregates and their intervals"""
+    return [
+        {
+            "rank": i,
+            "group": g.name,
+            "kind": g.kind,
+            "n": s.n,
+            "IQM [95% CI]": interval_text(s.iqm, *s.iqm_ci, s.n),
+            "mean [95% CI]": interval_text(s.mean, *s.mean_ci, s.n),
+            "median [95% CI]": interval_text(s.median, *s.median_ci, s.n),
+        }
+        for i, (g, s) in enumerate(pairs, start=1)
+    ]
+
+
 def _groups_markdown(report: Report) -> str:
     parts = []
     for metric, pairs in report.scores.items():
         direction = "lower is better" if lower_is_better(metric) else "higher is better"
-        rows = [
-            {
-                "rank": i,
-                "group": g.name,
-                "kind": g.kind,
-                "n": s.n,
-                "IQM [95% CI]": interval_text(s.iqm, *s.iqm_ci, s.n),
-                "mean [95% CI]": interval_text(s.mean, *s.mean_ci, s.n),
-                "median [95% CI]": interval_text(s.median, *s.median_ci, s.n),
-            }
-            for i, (g, s) in enumerate(pairs, start=1)
-        ]
-        parts.append(f"## {metric} ({direction})\n\n" + markdown_table(pd.DataFrame(rows)))
+        parts.append(f"## {metric} ({direction})\n\n" + markdown_table(pd.DataFrame(ranked_rows(pairs))))
     return "\n".join(parts) if parts else "(no groups)\n"
 
 
