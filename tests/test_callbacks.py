@@ -216,7 +216,7 @@ def test_run_record_and_hparams(tmp_path, one_thread):
     model = LexDQN("MlpPolicy", lex_choice(), seed=3, tensorboard_log=str(tmp_path), **hyperparams)
     model.learn(20, callback=RunRecordCallback(tmp_path, record))
     assert json.loads((tmp_path / "run.json").read_text()) == record
-    assert record["label"] == "LexChoice [LEX] [LT-5] [SL-01] [TS3] | [2R0,R1] [16,32]"  # LexDQN's default slacks
+    assert record["label"] == "LexChoice [LEX] [LT-5] [SL-01] [TS1] | [2R0,R1] [16,32]"  # LexDQN's default slacks
     hparams = SummaryReader(str(tmp_path)).hparams
     values = dict(zip(hparams["tag"], hparams["value"], strict=True))
     assert values["label"] == record["label"] and values["lex_update"] == "threshold"

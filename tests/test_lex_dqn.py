@@ -310,8 +310,8 @@ def test_preferred_set_sizes_are_logged(tmp_path, one_thread):
     logged = _preferred_bins_logged(tmp_path / "wide", absolute_slack=1e9)
     assert set(logged) == {"rollout/preferred_bins_obj1"}  # sequential, K = 2: the last objective has no set
     assert len(logged["rollout/preferred_bins_obj1"]) > 20 and (logged["rollout/preferred_bins_obj1"] == 5.0).all()
-    # No slack: one bin, unless values tie exactly; intersection: both objectives have a preferred set
-    logged = _preferred_bins_logged(tmp_path / "tight", slack=0.0, selection="intersection")
+    # No tolerance at all: one bin, unless values tie exactly; intersection: both objectives have a preferred set
+    logged = _preferred_bins_logged(tmp_path / "tight", slack=0.0, td_error_slack=0.0, selection="intersection")
     assert set(logged) == {"rollout/preferred_bins_obj1", "rollout/preferred_bins_obj2"}
     for sizes in logged.values():
         assert len(sizes) > 20 and (sizes == 1.0).all()

@@ -11,7 +11,7 @@ A label reads ``<env> <model tags> | <reward tags> <size tag>``, e.g.
   0.5), ``[SL-01]`` (slack 0.01, always shown) and ``[INT]`` (intersection selection). A number below 1 is written
   as the study did, ``-`` for ``0.`` (0.5: ``-5``, 0.01: ``-01``); 1 or more as it is (``LT1.5``); a per-objective
   slack lists its values (``[SL-01,-1]``); LexDQN's other tolerances are tagged when not 0: ``[AS<x>]``
-  (``absolute_slack``) and ``[TS<x>]`` (``td_error_slack``, 3 by default: ``[TS3]``);
+  (``absolute_slack``) and ``[TS<x>]`` (``td_error_slack``, 1 by default: ``[TS1]``);
 - reward tags: the objectives in priority order for LexDQN (``[HLT,5FWD,CST]``), one tag per term for a weighted
   sum (``[5FWD] [HLT] [CST]``), ``[ENV]`` for the env's own reward;
 - size tag: ``[<hidden>,<batch size>]``. Two equal hidden layers are written as the study did (``[512,128]``:

@@ -86,7 +86,8 @@ def convert_lex_dqn_params(params: dict[str, Any]) -> dict[str, Any]:
 
 def sample_lex_dqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
     """
-    LexDQN: BinnedDQN's search space plus the update rule (and its loss threshold), the selection rule and the slack.
+    LexDQN: BinnedDQN's search space plus the update rule (and its loss threshold), the selection rule and the
+    relative and TD-error slacks.
 
     :param trial: the Optuna trial
     :param n_actions: unused
@@ -99,4 +100,5 @@ def sample_lex_dqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
         trial.suggest_float("loss_threshold", 0.01, 2.0, log=True)
     trial.suggest_categorical("selection", ["sequential", "intersection"])
     trial.suggest_float("slack", 0.0, 0.1)
+    trial.suggest_float("td_error_slack", 0.0, 3.0)
     return convert_lex_dqn_params(trial.params)
