@@ -172,10 +172,12 @@ def test_optimize_two_trials_in_a_journal(tmp_path: Path) -> None:
 def test_samplers_give_constructor_arguments() -> None:
     params = dict(learning_rate=1e-3, gamma=0.99, batch_size=64, train_freq=4, target_update_interval=500,
                   exploration_fraction=0.2, exploration_final_eps=0.05, net_arch="funnel", activation_fn="tanh",
-                  lex_update="threshold", loss_threshold=0.3, selection="intersection", slack=0.02)  # fmt: skip
+                  lex_update="threshold", loss_threshold=0.3, selection="intersection", slack=0.02,
+                  td_error_slack=0.5)  # fmt: skip
     hyperparams = sample_lex_dqn_params(optuna.trial.FixedTrial(params), 0, 1, {})
     model = LexDQN("MlpPolicy", "LexChoice-v0", **hyperparams)
     assert (model.lex_update, model.loss_threshold, model.selection, model.slack) == ("threshold", 0.3, "intersection", 0.02)
+    assert model.td_error_slack == 0.5
     assert model.gradient_steps == 4 and hyperparams["policy_kwargs"]["net_arch"] == [512, 128]
     binned = {key: params[key] for key in list(params)[:9]}
     assert "n_bins" not in sample_binned_dqn_params(optuna.trial.FixedTrial({**binned, "n_bins": 7}), 0, 1, {})
