@@ -309,6 +309,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self._update_learning_rate(self.policy.optimizer)
 
         losses = []
+        n_critics = self.q_net.n_critics
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
@@ -321,19 +322,21 @@ class BinnedDQN(OffPolicyAlgorithm):
             with th.no_grad():
                 # Double DQN: the online network chooses the next bins, the target network values them
                 next_actions = self.q_net.select_bins(self.q_net(replay_data.next_observations))
-                next_critic_values = self.q_net_target.critic_values(replay_data.next_observations)
-                next_q_values = self._action_values(next_critic_values, next_actions)
-                # Twin critics: one target for both, from their min (or mean); one critic: the same tensor
-                next_q_values = next_q_values.amin(dim=1) if self.critic_target == "min" else next_q_values.mean(dim=1)
+                if n_critics == 1:
+                    next_q_values = self._action_values(self.q_net_target(replay_data.next_observations), next_actions)
+                else:
+                    # Twin critics: one target for all, from their min (or mean) at the chosen bins
+                    next_critic_values = self.q_net_target.critic_values(replay_data.next_observations)
+                    next_q_values = self._action_values(next_critic_values, next_actions)
+                    next_q_values = next_q_values.amin(dim=1) if self.critic_target == "min" else next_q_values.mean(dim=1)
                 target_q_values = rewards + not_done_discounts * next_q_values
 
-            current_q_values = self._action_values(self.q_net.critic_values(replay_data.observations), actions)
-            n_critics = current_q_values.shape[1]
             if n_critics == 1:
-                current_q_values = current_q_values[:, 0]
+                current_q_values = self._action_values(self.q_net(replay_data.observations), actions)
             else:
                 # Every critic regresses to the shared target: critics count as more samples of the batch
-                current_q_values = current_q_values.flatten(0, 1)
+                critic_values = self.q_net.critic_values(replay_data.observations)
+                current_q_values = self._action_values(critic_values, actions).flatten(0, 1)
                 target_q_values = target_q_values.repeat_interleave(n_critics, dim=0)
             loss = self._loss(current_q_values, target_q_values)
             losses.append(loss.item())

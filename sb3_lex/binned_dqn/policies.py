@@ -121,8 +121,13 @@ class BinnedQNetwork(BasePolicy):
         :param obs: Observation
         :return: Q-values (the mean of the critics), shape ``(batch, *q_shape)``
         """
-        q_values = self.critic_values(obs)
-        return q_values[:, 0] if self.n_critics == 1 else q_values.mean(dim=1)
+        if self.n_critics > 1:
+            return self.critic_values(obs).mean(dim=1)
+        # One critic: no critic axis to add and take away again (this runs three times per gradient step)
+        q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
+        if self.invalid_bins is not None:
+            q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
+        return q_values
 
     def select_bins(self, q_values: th.Tensor) -> th.Tensor:
         """
