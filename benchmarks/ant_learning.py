@@ -31,6 +31,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from rl_zoo3.utils import linear_schedule
 from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -70,6 +71,16 @@ def normalize_kwargs(normalize: bool | dict[str, Any]) -> dict[str, Any] | None:
     if kwargs["norm_reward"]:
         raise ValueError("normalize: norm_reward must stay False (LexDQN reads reward vectors; evaluation uses raw rewards)")
     return kwargs
+
+
+def zoo_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+    """RL Zoo's ``lin_<value>`` learning rates (a linear decay to 0), as ``sb3-lex train`` reads them from YAML."""
+    rate = hyperparams.get("learning_rate")
+    if isinstance(rate, str):
+        if not rate.startswith("lin_"):
+            raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {rate!r}")
+        hyperparams["learning_rate"] = linear_schedule(float(rate[len("lin_") :]))
+    return hyperparams
 
 
 def make_env(objectives: str | None, n_bins: int | None, normalize: dict[str, Any] | None) -> DummyVecEnv | VecNormalize:
@@ -130,7 +141,7 @@ class EvaluationCurve(BaseCallback):
 
 def run(config: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)
-    hyperparams = {**recipe(config["algo"]), **config["hyperparams"]}
+    hyperparams = zoo_schedules({**recipe(config["algo"]), **config["hyperparams"]})
     n_bins = hyperparams.pop("n_bins", None)
     normalize = normalize_kwargs(hyperparams.pop("normalize", False))
     env = make_env(config["objectives"], n_bins, normalize)

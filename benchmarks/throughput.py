@@ -4,7 +4,10 @@ Training throughput (env steps per second) of sb3_lex's agents against SB3's DQN
 All agents train on Ant-v4 with the same network ([512, 128]), batch 128, train_freq 4, one torch thread.
 SB3's DQN acts on a ``Discrete(D * N)`` proxy of the binned action space, so that its network has the same
 output size and does the same work per step. Runs are interleaved (A B A B ...) so that drifts of the machine
-hit every agent alike; the figure reported is the median over repeats. The "Ant recipe" rows train with the Ant-v4
+hit every agent alike; the figures reported are medians over repeats, and the ratios are medians of the
+per-repeat ratios (agents timed back to back), which a drift slower than one repeat does not bias. Steps per CPU
+second (``time.process_time``, one torch thread) are reported too: unlike wall time they do not count the time
+another process held the core. The "Ant recipe" rows train with the Ant-v4
 entries of ``zoo_hyperparams/`` instead (their bins, network, n-step returns, exploration and observation
 normalisation), with the same batch size and buffer as the others.
 
@@ -86,13 +89,18 @@ def recipe_model(algo: str, objectives: str | None, kwargs: dict) -> BinnedDQN:
     return (LexDQN if algo == "lex_dqn" else BinnedDQN)("MlpPolicy", env, **hyperparams)
 
 
-def steps_per_second(make_model: Callable, steps: int, learning_starts: int) -> float:
+def steps_per_second(make_model: Callable, steps: int, learning_starts: int) -> tuple[float, float]:
+    """Env steps per wall second and per CPU second of this process."""
     model = make_model()
     # Warm up: fill the buffer past learning_starts (and let torch allocate) before timing
     model.learn(learning_starts + 1000)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     model.learn(steps, reset_num_timesteps=False)
-    return steps / (time.perf_counter() - start)
+    return steps / (time.perf_counter() - start), steps / (time.process_time() - start_cpu)
+
+
+def median_ratio(values: list[float], baseline: list[float]) -> float:
+    return statistics.median(value / base for value, base in zip(values, baseline, strict=True))
 
 
 def main() -> None:
@@ -105,18 +113,31 @@ def main() -> None:
     th.set_num_threads(1)
 
     made = agents(args)
-    results: dict[str, list[float]] = {name: [] for name in made}
+    wall: dict[str, list[float]] = {name: [] for name in made}
+    cpu: dict[str, list[float]] = {name: [] for name in made}
     for repeat in range(args.repeats):
         for name, make_model in made.items():
-            results[name].append(steps_per_second(make_model, args.steps, args.learning_starts))
-            print(f"repeat {repeat + 1}/{args.repeats} {name:>14}: {results[name][-1]:7.1f} steps/s", flush=True)
+            per_wall_second, per_cpu_second = steps_per_second(make_model, args.steps, args.learning_starts)
+            wall[name].append(per_wall_second)
+            cpu[name].append(per_cpu_second)
+            print(
+                f"repeat {repeat + 1}/{args.repeats} {name:>22}: {per_wall_second:7.1f} steps/s, "
+                f"{per_cpu_second:7.1f} steps per CPU s",
+                flush=True,
+            )
 
-    baseline = statistics.median(results["SB3 DQN"])
-    print(f"\n| agent | env steps/s (median of {args.repeats}) | ms / step | ratio vs SB3 DQN |")
-    print("|---|---|---|---|")
-    for name, values in results.items():
-        median = statistics.median(values)
-        print(f"| {name} | {median:.0f} | {1000 / median:.3f} | {median / baseline:.2f} |")
+    print(
+        f"\n| agent | env steps/s | ms / step | ratio vs SB3 DQN | steps per CPU s | CPU ratio vs SB3 DQN |"
+        f" CPU ratio vs BinnedDQN |  (medians of {args.repeats} repeats)"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name in made:
+        median = statistics.median(wall[name])
+        print(
+            f"| {name} | {median:.0f} | {1000 / median:.3f} | {median_ratio(wall[name], wall['SB3 DQN']):.2f} "
+            f"| {statistics.median(cpu[name]):.0f} | {median_ratio(cpu[name], cpu['SB3 DQN']):.2f} "
+            f"| {median_ratio(cpu[name], cpu['BinnedDQN']):.2f} |"
+        )
 
 
 if __name__ == "__main__":
