@@ -18,7 +18,9 @@ entry's ``MultiDiscreteToBox`` wrapper) sizes the action wrapper and ``normalize
 normalises observations (``norm_reward`` stays off: LexDQN reads reward vectors). The entry's reward wrapper is
 replaced by ``--objectives``. Seeds run in parallel processes (``--workers``, one torch
 thread each); one JSON file per run, with the evaluation curve (every ``--eval-every`` steps, 5 episodes, and the
-training seconds spent until then), goes to ``--out``. ``benchmarks/ant_curves.py`` plots them.
+training seconds spent until then) and how many greedy episodes ended with the torso too high (a jump, z > 1) or
+too low (a fall), goes to ``--out`` with the final model (``.zip``, and ``.vecnormalize.pkl`` when normalised).
+``benchmarks/ant_curves.py`` plots them.
 """
 
 import argparse
@@ -100,6 +102,8 @@ def evaluate(model: BaseAlgorithm, episodes: int, seed: int) -> dict[str, float]
         env = MultiDiscreteToBox(env, model.q_net.n_bins)
     normalizer = model.get_vec_normalize_env()
     returns, sums, lengths = [], [], []
+    # Why episodes end early: Ant-v4 terminates when the torso's height leaves healthy_z_range (0.2, 1.0)
+    too_high = too_low = 0
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         done, total, components, length = False, 0.0, np.zeros(len(COMPONENTS)), 0
@@ -108,10 +112,14 @@ def evaluate(model: BaseAlgorithm, episodes: int, seed: int) -> dict[str, float]
             obs, reward, terminated, truncated, info = env.step(action)
             total, components, length = total + reward, components + info["vector_reward"], length + 1
             done = terminated or truncated
+        if terminated:
+            torso_height = float(env.unwrapped.data.qpos[2])
+            too_high, too_low = too_high + (torso_height > 1.0), too_low + (torso_height <= 1.0)
         returns.append(total)
         sums.append(components)
         lengths.append(length)
     result = {"return": float(np.mean(returns)), "return_std": float(np.std(returns)), "length": float(np.mean(lengths))}
+    result.update(terminated_too_high=too_high, terminated_too_low=too_low)
     result.update({name: float(value) for name, value in zip(COMPONENTS, np.mean(sums, axis=0), strict=True)})
     return result
 
@@ -156,9 +164,13 @@ def run(config: dict[str, Any]) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     name = f"{config['algo']}_{config['objectives'] or 'standard'}_{config['timesteps']}_{config['tag']}_s{config['seed']}"
     (out / f"{name}.json").write_text(json.dumps(result, indent=1))
+    model.save(out / f"{name}.zip")
+    if normalize is not None:
+        env.save(str(out / f"{name}.vecnormalize.pkl"))
     print(
         f"{name}: return {result['return']:.1f}  FWD {result['FWD']:.1f}  HLT {result['HLT']:.1f}  "
-        f"CST {result['CST']:.1f}  length {result['length']:.0f}  ({train_seconds:.0f} s)",
+        f"CST {result['CST']:.1f}  length {result['length']:.0f}  terminated high/low "
+        f"{result['terminated_too_high']}/{result['terminated_too_low']}  ({train_seconds:.0f} s)",
         flush=True,
     )
     return result
