@@ -9,6 +9,8 @@ components.
     # LexDQN on [5FWD,HLT,CST] against BinnedDQN on the weighted sum 5FWD+HLT+CST
     python benchmarks/ant_learning.py --algo lex_dqn --objectives "[5FWD,HLT,CST]" --seeds 0 1 2
     python benchmarks/ant_learning.py --algo binned_dqn --objectives "5FWD+HLT+CST" --seeds 0 1 2
+    # the final models of sb3-lex train runs (e.g. the main job's), same evaluation
+    python benchmarks/ant_learning.py --evaluate runs/main/*/ --tag main --out benchmarks/out/study
     # SB3's SAC with RL Zoo's Ant-v4 hyperparameters, same evaluation
     python benchmarks/ant_learning.py --algo sac --timesteps 100000 --seeds 0 1
 
@@ -25,6 +27,7 @@ too low (a fall), goes to ``--out`` with the final model (``.zip``, and ``.vecno
 
 import argparse
 import json
+import pickle
 import time
 from multiprocessing import Pool
 from pathlib import Path
@@ -95,12 +98,12 @@ def make_env(objectives: str | None, n_bins: int | None, normalize: dict[str, An
     return env if normalize is None else VecNormalize(env, **normalize)
 
 
-def evaluate(model: BaseAlgorithm, episodes: int, seed: int) -> dict[str, float]:
+def evaluate(model: BaseAlgorithm, episodes: int, seed: int, normalizer: VecNormalize | None = None) -> dict[str, float]:
     """Greedy episodes on the standard env; returns the mean return and mean component sums per episode."""
     env: gym.Env = MultiObjectiveReward(gym.make(ENV_ID), "[" + ",".join(COMPONENTS) + "]", scalar_reward="env")
     if isinstance(model, BinnedDQN):
         env = MultiDiscreteToBox(env, model.q_net.n_bins)
-    normalizer = model.get_vec_normalize_env()
+    normalizer = normalizer or model.get_vec_normalize_env()
     returns, sums, lengths = [], [], []
     # Why episodes end early: Ant-v4 terminates when the torso's height leaves healthy_z_range (0.2, 1.0)
     too_high = too_low = 0
@@ -176,6 +179,34 @@ def run(config: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
+def evaluate_run(folder: Path, episodes: int, tag: str, out: Path) -> dict[str, Any]:
+    """The final model of an ``sb3-lex train`` run folder (``run.json``, ``<env>.zip``) under this protocol."""
+    record = json.loads((folder / "run.json").read_text())
+    if record["env"] != ENV_ID or record["algo"] not in ("binned_dqn", "lex_dqn"):
+        raise ValueError(f"{folder}: needs a binned_dqn or lex_dqn run on {ENV_ID}, not {record['algo']} on {record['env']}")
+    th.set_num_threads(1)
+    model = ALGOS[record["algo"]].load(folder / f"{ENV_ID}.zip", device="cpu")
+    statistics = folder / ENV_ID / "vecnormalize.pkl"
+    normalizer = None
+    if statistics.exists():
+        with statistics.open("rb") as file:
+            normalizer = pickle.load(file)  # VecNormalize.load without an env: only its statistics are used
+    objectives = record["objectives"] or next(
+        (kwargs["objectives"] for wrapper in record["env_wrapper"] or [] for name, kwargs in wrapper.items()
+         if name.endswith("MultiObjectiveReward")), None,
+    )  # fmt: skip
+    result = dict(
+        algo=record["algo"], objectives=objectives, timesteps=model.num_timesteps, seed=record["seed"],
+        eval_episodes=episodes, hyperparams=record["hyperparams"], tag=tag, run=str(folder), curve=[],
+        **evaluate(model, episodes, 10_000 + record["seed"], normalizer),
+    )  # fmt: skip
+    name = f"{result['algo']}_{objectives or 'standard'}_{result['timesteps']}_{tag}_s{result['seed']}"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(result, indent=1))
+    print(f"{name}: return {result['return']:.1f}  FWD {result['FWD']:.1f}  length {result['length']:.0f}", flush=True)
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", choices=sorted(ALGOS), default="binned_dqn")
@@ -188,7 +219,15 @@ def main() -> None:
     parser.add_argument("--tag", default="default", help="names this configuration in the output files")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="benchmarks/out")
+    parser.add_argument(
+        "--evaluate", nargs="+", type=Path, metavar="RUN",
+        help="evaluate the final models of these sb3-lex train run folders instead of training",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.evaluate:
+        for folder in args.evaluate:
+            evaluate_run(folder, args.eval_episodes, args.tag, Path(args.out))
+        return
     if args.algo == "lex_dqn" and args.objectives is None:
         parser.error("--algo lex_dqn needs --objectives, e.g. '[5FWD,HLT,CST]'")
     if args.algo == "sac" and args.objectives is not None:
