@@ -79,12 +79,23 @@ def main() -> None:
 
     keys = ("return", "FWD", "HLT", "CST", "length")
     header = " | ".join(keys)
-    print(f"\n| configuration (final: 10 greedy episodes per seed) | seeds | {header} | per seed (return / FWD / length) |")
-    print("|---" * (len(keys) + 3) + "|")
+    print(
+        f"\n| configuration (final: 10 greedy episodes per seed) | seeds | {header} | per seed (return / FWD / length) "
+        "| ended by a jump / a fall |"
+    )
+    print("|---" * (len(keys) + 4) + "|")
     for name, runs in groups.items():
         means = " | ".join(f"{np.mean([run[k] for run in runs]):.1f}" for k in keys)
         per_seed = "; ".join(f"s{run['seed']}: {run['return']:.0f} / {run['FWD']:.0f} / {run['length']:.0f}" for run in runs)
-        print(f"| {name} | {len(runs)} | {means} | {per_seed} |")
+        # Counted by ant_learning.py since it records them; older runs have no count
+        counted = [run for run in runs if "terminated_too_high" in run]
+        ends = (
+            f"{sum(run['terminated_too_high'] for run in counted)} / {sum(run['terminated_too_low'] for run in counted)}"
+            f" of {sum(run['eval_episodes'] for run in counted)}"
+            if counted
+            else "-"
+        )
+        print(f"| {name} | {len(runs)} | {means} | {per_seed} | {ends} |")
 
     print(f"\n| configuration | return after {args.seconds:.0f} s of training (per seed) | mean |")
     print("|---|---|---|")
