@@ -225,3 +225,19 @@ def test_ray_executor_runs_the_grid_and_writes_the_report(tmp_path: Path, tiny_g
         assert _state(output, name)["status"] == "done"
         assert _num_timesteps(output / name / "LexChoice-v0.zip") == 400
     assert (output / "report" / "report.html").is_file()
+
+
+@pytest.mark.parametrize("algo", ["binned_dqn", "lex_dqn"])
+def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
+    """The main job's grid repeats the Ant-v4 entries of zoo_hyperparams/ (the recipe): the two must not drift apart."""
+    import yaml
+
+    from sb3_lex.zoo import load_hyperparams
+
+    base = yaml.safe_load(GRID_ALIASES["main"].read_text())["base"][algo]
+    entry = load_hyperparams(algo, "Ant-v4")
+    recipe_keys = set(entry) - {"n_timesteps", "env_wrapper", "callback", "policy"}
+    assert {key: base.get(key) for key in recipe_keys} == {key: entry[key] for key in recipe_keys}
+    # The action bins are part of the recipe too
+    bins = [wrapper for wrapper in base["env_wrapper"] + entry["env_wrapper"] if "sb3_lex.MultiDiscreteToBox" in wrapper]
+    assert len(bins) == 2 and bins[0] == bins[1]

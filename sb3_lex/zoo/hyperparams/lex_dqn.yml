@@ -22,7 +22,7 @@ Ant-v4: &ant
   buffer_size: 200000
   learning_starts: 5000
   batch_size: 128
-  gamma: 0.99
+  gamma: 0.995
   train_freq: 4
   n_steps: 3
   target_update_interval: 1000
