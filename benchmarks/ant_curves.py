@@ -56,7 +56,10 @@ def main() -> None:
         parser.error(f"no runs in {args.folder} for tags {args.tags}")
 
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
-    for name, runs in groups.items():
+    for name, group in groups.items():
+        runs = [run for run in group if run["curve"]]  # runs evaluated with --evaluate have no curve
+        if not runs:
+            continue
         for ax, key in zip(axes, ("return", "FWD"), strict=True):
             steps, values = curve(runs, key)
             (line,) = ax.plot(steps, values.mean(0), marker="o", ms=3, label=f"{name} ({len(runs)} seeds)")
@@ -84,9 +87,13 @@ def main() -> None:
         "| ended by a jump / a fall |"
     )
     print("|---" * (len(keys) + 4) + "|")
+    # *: the final model of an sb3-lex train run (ant_learning.py --evaluate), e.g. of the main job
     for name, runs in groups.items():
         means = " | ".join(f"{np.mean([run[k] for run in runs]):.1f}" for k in keys)
-        per_seed = "; ".join(f"s{run['seed']}: {run['return']:.0f} / {run['FWD']:.0f} / {run['length']:.0f}" for run in runs)
+        per_seed = "; ".join(
+            f"s{run['seed']}{'*' if 'run' in run else ''}: {run['return']:.0f} / {run['FWD']:.0f} / {run['length']:.0f}"
+            for run in runs
+        )
         # Counted by ant_learning.py since it records them; older runs have no count
         counted = [run for run in runs if "terminated_too_high" in run]
         ends = (

@@ -114,6 +114,20 @@ def test_budget_overrides_and_seeds() -> None:
     assert safe_name("a [X,Y] | [1,2]") == "a_X-Y_1-2" and safe_name("..x")[0] == "_"
 
 
+def test_budget_sets_the_test_phase_inactivity_cut(tmp_path: Path, tiny_grid: Path) -> None:
+    # the original study's cut-off (2) unless the budget says otherwise; not part of what the run trains
+    assert {run.test_patience for run in expand(tiny_grid, [0])} == {2}
+    assert {run.test_patience for run in expand(GRID_ALIASES["main"], [0])} == {None}
+    grid = tmp_path / "patience.yml"
+    grid.write_text(TINY_GRID.replace("test_episodes: 3", "test_episodes: 3\n    test_patience: 5"))
+    run = expand(grid, [0])[0]
+    assert run.test_patience == 5 and run.identity() == expand(tiny_grid, [0])[0].identity()
+    for bad in ("0", "two", "true", "1.5"):
+        grid.write_text(TINY_GRID.replace("test_episodes: 3", f"test_episodes: 3\n    test_patience: {bad}"))
+        with pytest.raises(BenchmarkError, match=r"budgets.timesteps.test_patience must be an integer >= 1 or null"):
+            expand(grid, [0])
+
+
 def test_bad_grid_is_an_error_before_anything_runs(tmp_path: Path, tiny_grid: Path, capsys) -> None:
     output = tmp_path / "runs"
     unknown = tmp_path / "unknown.yml"
@@ -159,7 +173,8 @@ def test_resume_checkpoint_is_the_newest_complete_one(tmp_path: Path) -> None:
 
 # --- real runs (subprocesses, LexChoice-v0, a few hundred steps) ------------------------------------------------------
 def test_pool_of_two_workers_reports_a_crash_and_retries_only_it(tmp_path: Path, tiny_grid: Path) -> None:
-    tiny_grid.write_text(TINY_GRID + BROKEN_GROUP)
+    # (with the budget's test-phase cut-off switched off, which must reach the test phase)
+    tiny_grid.write_text(TINY_GRID.replace("test_episodes: 3", "test_episodes: 3\n    test_patience: null") + BROKEN_GROUP)
     output = tmp_path / "runs"
     first = _benchmark(str(tiny_grid), "--workers", "2", "-o", str(output), "--report-args", REPORT_ARGS)
     assert first.returncode == 1, first.stdout + first.stderr  # a run failed
@@ -173,6 +188,7 @@ def test_pool_of_two_workers_reports_a_crash_and_retries_only_it(tmp_path: Path,
     for name in ("scalar__s0", "lex_16__s0"):
         assert _num_timesteps(output / name / "LexChoice-v0.zip") == 400
         assert len((output / name / "test_phase" / "episodes.csv").read_text().splitlines()) == 1 + 3
+        assert json.loads((output / name / "test_phase" / "summary.json").read_text())["patience"] is None
     assert re.search(r"\d/3 done, \d running, \d left, \d failed", first.stdout)
     # A second invocation retries the failed run only
     logs = {name: (output / name / "benchmark" / "log.txt").read_text() for name in ("scalar__s0", "lex_16__s0")}

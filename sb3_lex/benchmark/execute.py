@@ -155,7 +155,8 @@ def execute_run(run: BenchmarkRun, output: str | os.PathLike, stop: threading.Ev
         folder.write_state(state)
         command = [
             sys.executable, "-m", "sb3_lex.benchmark.worker", "--run-folder", str(folder.path),
-            "--test-episodes", str(run.test_episodes), "--parent-pid", str(os.getpid()),
+            "--test-episodes", str(run.test_episodes), "--test-patience", str(run.test_patience).lower(),
+            "--parent-pid", str(os.getpid()),
             *(["--test-only"] if test_only else []), "--", *run.train_argv(None if checkpoint is None else checkpoint[0]),
         ]  # fmt: skip
         what = "test phase" if test_only else "fresh start" if checkpoint is None else f"resume from step {checkpoint[1]}"

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_lex.zoo.grid import GridPoint, load_grid
+from sb3_lex.zoo.grid import DEFAULT_TEST_PATIENCE, GridPoint, load_grid
 from sb3_lex.zoo.hyperparams_files import HyperparameterError
 
 #: the callback that ends training after a number of episodes (the study's budget)
@@ -87,6 +87,8 @@ class BenchmarkRun:
     :param test_episodes: greedy episodes of the test phase after training (0: no test phase)
     :param checkpoint_every: env steps between checkpoints
     :param train_args: more ``sb3-lex train`` arguments, the same for every run (e.g. ``--eval-freq 10000``)
+    :param test_patience: the test phase's inactivity cut-off (None: none); not part of the run's identity, since
+        it does not change the training
     """
 
     name: str
@@ -97,6 +99,7 @@ class BenchmarkRun:
     test_episodes: int
     checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY
     train_args: tuple[str, ...] = field(default=())
+    test_patience: int | None = DEFAULT_TEST_PATIENCE
 
     def callbacks(self) -> list[Any] | None:
         """:return: the point's ``callback`` list with this run's episode budget (None when it has none)"""
@@ -229,7 +232,9 @@ def expand(
         n_test = test_episodes if test_episodes is not None else int(point.test_episodes or 0)
         for seed in seeds:
             name = f"{safe_name(point.name)}__s{seed}"
-            run = BenchmarkRun(name, point, seed, n_timesteps, max_episodes, n_test, checkpoint_every, tuple(train_args))
+            run = BenchmarkRun(
+                name, point, seed, n_timesteps, max_episodes, n_test, checkpoint_every, tuple(train_args), point.test_patience
+            )
             runs.append(run)
     names: dict[str, str] = {}
     for run in runs:

@@ -141,9 +141,18 @@ def train(run_folder: Path, train_argv: list[str]) -> None:
         experiment.LexExperimentManager = original
 
 
+def _patience(value: str) -> int | None:
+    if value == "none":
+        return None
+    if not value.isdigit() or int(value) < 1:
+        raise argparse.ArgumentTypeError(f"an integer >= 1 or 'none', got {value!r}")
+    return int(value)
+
+
 def main(argv: list[str] | None = None) -> int:
     """
-    :param argv: ``--run-folder DIR [--test-episodes N] [--test-only] [--parent-pid PID] -- train ARGS...``
+    :param argv: ``--run-folder DIR [--test-episodes N] [--test-patience N|none] [--test-only] [--parent-pid PID]
+        -- train ARGS...``
     :return: 0 when the run is trained (and tested), :data:`INTERRUPTED` when a signal stopped it
     """
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -153,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_lex.benchmark.worker")
     parser.add_argument("--run-folder", type=Path, required=True)
     parser.add_argument("--test-episodes", type=int, default=0)
+    parser.add_argument("--test-patience", type=_patience, default=2, help="the test phase's inactivity cut-off; none: no cut")
     parser.add_argument("--test-only", action="store_true", help="the run is trained: only run its test phase")
     parser.add_argument("--parent-pid", type=int, default=None)
     args = parser.parse_args(argv[:split])
@@ -180,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.test_episodes > 0:
             from sb3_lex.test_phase import run_test_phase
 
-            summary = run_test_phase(run_folder, n_episodes=args.test_episodes)
+            summary = run_test_phase(run_folder, n_episodes=args.test_episodes, patience=args.test_patience)
             print(f"Test phase: {summary.get('n_episodes')} episodes, return {summary.get('mean_reward')}")
     except KeyboardInterrupt:
         return INTERRUPTED

@@ -19,7 +19,9 @@ from sb3_lex.zoo.hyperparams_files import HYPERPARAMS_DIR, HyperparameterError, 
 ORIGINAL_GRID = HYPERPARAMS_DIR / "grid_original.yml"
 GRID_KEYS = frozenset({"env", "budgets", "base", "groups", "definitions"})
 GROUP_KEYS = frozenset({"algo", "hyperparams", "axes", "env"})
-BUDGET_KEYS = frozenset({"hyperparams", "test_episodes"})
+BUDGET_KEYS = frozenset({"hyperparams", "test_episodes", "test_patience"})
+#: the test phase's inactivity cut-off when a budget does not set ``test_patience`` (the original study's rule)
+DEFAULT_TEST_PATIENCE = 2
 #: list-valued keys whose entries (``module.Class`` or ``{module.Class: kwargs}``) merge by class
 _CLASS_LISTS = ("env_wrapper", "callback")
 
@@ -38,6 +40,8 @@ class GridPoint:
     :param budget: the budget's name
     :param test_episodes: the test phase's episodes after training
     :param grid: the grid file
+    :param test_patience: the test phase's inactivity cut-off (identical consecutive actions that end an episode;
+        None: no inactivity cut)
     """
 
     name: str
@@ -49,6 +53,7 @@ class GridPoint:
     budget: str
     test_episodes: int | None
     grid: Path
+    test_patience: int | None = DEFAULT_TEST_PATIENCE
 
     def train_argv(self) -> list[str]:
         """:return: the arguments of ``sb3-lex`` that train this point (``["train", "--algo", ...]``)"""
@@ -124,6 +129,13 @@ def load_grid(path: str | Path = ORIGINAL_GRID, budget: str = "episodes") -> lis
     if budget not in budgets:
         raise HyperparameterError(f"{path}: unknown budget {budget!r}; its budgets are {sorted(budgets)}")
     budget_entry = _check_keys(budgets[budget], BUDGET_KEYS, f"{path}: budgets.{budget}")
+    test_patience = budget_entry.get("test_patience", DEFAULT_TEST_PATIENCE)
+    valid_patience = isinstance(test_patience, int) and not isinstance(test_patience, bool) and test_patience >= 1
+    if test_patience is not None and not valid_patience:
+        raise HyperparameterError(
+            f"{path}: budgets.{budget}.test_patience must be an integer >= 1 or null (no inactivity cut), "
+            f"got {test_patience!r}"
+        )
     groups = grid.get("groups")
     if not groups:
         raise HyperparameterError(f"{path}: 'groups' is missing or empty")
@@ -149,9 +161,9 @@ def load_grid(path: str | Path = ORIGINAL_GRID, budget: str = "episodes") -> lis
             hyperparams = merge(hyperparams, budget_entry.get("hyperparams") or {})
             tags = {axis: tag for axis, (tag, _) in zip(axes, combination, strict=True)}
             name = " ".join([group_name, *tags.values()])
-            points.append(
-                GridPoint(name, group_name, algo, env, tags, hyperparams, budget, budget_entry.get("test_episodes"), path)
-            )
+            test_episodes = budget_entry.get("test_episodes")
+            point = GridPoint(name, group_name, algo, env, tags, hyperparams, budget, test_episodes, path, test_patience)
+            points.append(point)
     names = [point.name for point in points]
     duplicates = sorted({name for name in names if names.count(name) > 1})
     if duplicates:

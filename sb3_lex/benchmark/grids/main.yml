@@ -10,9 +10,11 @@ env: Ant-v4
 
 budgets:
   # 300k env steps: the budget at which BinnedDQN's agents leave the standing optimum (benchmarks/RESULTS.md),
-  # then a test phase of 20 greedy episodes
+  # then a test phase of 20 greedy episodes without the original study's inactivity cut-off (the greedy binned Ant
+  # repeats its action within a few steps, and the cut would end its episodes there)
   main:
     test_episodes: 20
+    test_patience: null
     hyperparams:
       n_timesteps: 300000
 

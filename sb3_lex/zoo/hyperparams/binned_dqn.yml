@@ -5,8 +5,8 @@
 # RewardComponentsCallback logs them (episode/<COMPONENT>, episode/obj<k>, rollout/ep_<COMPONENT>_mean), and its
 # `scalar_reward` says what the agent maximises ("env": the env's own reward; "sum": the weighted objectives).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R1": observation normalisation, 3-step returns,
-# per-dimension exploration, LayerNorm, target copy every 1000 steps), on the env's own reward
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R6": observation normalisation, 3-step returns,
+# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.995), on the env's own reward
 # (FWD + HLT + CST on Ant-v4), with 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6

@@ -3,8 +3,8 @@
 # policy_kwargs, ...) is a LexDQN constructor argument. MultiObjectiveReward gives the objectives, highest
 # priority first (info["vector_reward"], reward_space); MultiDiscreteToBox bins the Box actions (inside it).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R1": observation normalisation, 3-step returns,
-# per-dimension exploration, LayerNorm, target copy every 1000 steps), LexDQN's default rules
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R6": observation normalisation, 3-step returns,
+# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.995), LexDQN's default rules
 # (joint update, sequential selection), 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
