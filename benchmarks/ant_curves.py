@@ -4,10 +4,12 @@ seeds) for each configuration written by ``benchmarks/ant_learning.py``, with th
 reference points; and the return each configuration reaches after the same training time.
 
     python benchmarks/ant_curves.py benchmarks/out/study --tags R1 zoo -o benchmarks/ant_curves.png --seconds 600
+    python benchmarks/ant_curves.py benchmarks/out/study --tags R1 R5 R6 R8 zoo --match standard -o benchmarks/ant_curves.png
 """
 
 import argparse
 import json
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -48,10 +50,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("folder", type=Path)
     parser.add_argument("--tags", nargs="*", help="configurations to plot (ant_learning.py --tag); default: all")
+    parser.add_argument("--match", default=None, help="only the configurations whose name matches this regular expression")
     parser.add_argument("-o", "--output", type=Path, default=Path("benchmarks/ant_curves.png"))
     parser.add_argument("--seconds", type=float, default=600.0, help="training time for the equal-time comparison")
     args = parser.parse_args()
     groups = load(args.folder, args.tags)
+    if args.match:
+        groups = {name: runs for name, runs in groups.items() if re.search(args.match, name)}
     if not groups:
         parser.error(f"no runs in {args.folder} for tags {args.tags}")
 
