@@ -191,10 +191,7 @@ def evaluate_run(folder: Path, episodes: int, tag: str, out: Path) -> dict[str, 
     if statistics.exists():
         with statistics.open("rb") as file:
             normalizer = pickle.load(file)  # VecNormalize.load without an env: only its statistics are used
-    objectives = record["objectives"] or next(
-        (kwargs["objectives"] for wrapper in record["env_wrapper"] or [] for name, kwargs in wrapper.items()
-         if name.endswith("MultiObjectiveReward")), None,
-    )  # fmt: skip
+    objectives = record["objectives"]  # the run record's objective spec; None: the env's own reward
     result = dict(
         algo=record["algo"], objectives=objectives, timesteps=model.num_timesteps, seed=record["seed"],
         eval_episodes=episodes, hyperparams=record["hyperparams"], tag=tag, run=str(folder), curve=[],
