@@ -116,6 +116,10 @@ def test_per_dimension_exploration(per_dimension):
     else:
         # the whole action is resampled: when it is, most dimensions change together
         assert np.mean(changed_dims == 1) < 0.01 and np.mean(changed_dims >= 5) > 0.2
+    model.exploration_rate = 1.0
+    # every bin, both ends included, is drawn equally often
+    counts = np.bincount(model.predict(obs)[0].ravel(), minlength=6)
+    assert counts[5] == 0 and np.all(np.abs(counts[:5] / counts.sum() - 0.2) < 0.01)
     model.exploration_rate = 0.0
     np.testing.assert_array_equal(model.predict(obs)[0], greedy)
 
