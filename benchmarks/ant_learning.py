@@ -44,6 +44,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox, MultiObjectiveReward
+from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.zoo import load_hyperparams
 
 ENV_ID = "Ant-v4"
@@ -95,7 +96,7 @@ def make_env(objectives: str | None, n_bins: int | None, normalize: dict[str, An
         return Monitor(env if n_bins is None else MultiDiscreteToBox(env, n_bins))
 
     env = DummyVecEnv([make])
-    return env if normalize is None else VecNormalize(env, **normalize)
+    return env if normalize is None else FastVecNormalize(env, **normalize)
 
 
 def evaluate(model: BaseAlgorithm, episodes: int, seed: int, normalizer: VecNormalize | None = None) -> dict[str, float]:

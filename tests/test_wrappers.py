@@ -93,3 +93,36 @@ def test_check_env(env_id):
     env = MultiDiscreteToBox(gym.make(env_id), 11)
     check_env(env)
     assert env.action_space == spaces.MultiDiscrete([11] * gym.make(env_id).action_space.shape[0])
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+@pytest.mark.parametrize("norm_reward", [False, True])
+def test_fast_vec_normalize_matches_sb3(tmp_path, n_envs, norm_reward):
+    """The same observations, rewards and statistics as SB3's VecNormalize; no return statistics unless used."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_lex.common.vec_normalize import FastVecNormalize
+
+    classes = (VecNormalize, FastVecNormalize)
+    envs = [cls(make_vec_env("Pendulum-v1", n_envs, seed=0), norm_reward=norm_reward) for cls in classes]
+    for env in envs:
+        env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(400):  # two episodes: the terminal observations are normalised too
+        actions = rng.uniform(-2, 2, size=(n_envs, 1)).astype(np.float32)
+        (obs, rewards, dones, _), (fast_obs, fast_rewards, fast_dones, _) = (env.step(actions) for env in envs)
+        np.testing.assert_allclose(fast_obs, obs, rtol=1e-6)
+        np.testing.assert_allclose(fast_rewards, rewards, rtol=1e-6)
+        assert dones.tolist() == fast_dones.tolist()
+    sb3, fast = envs
+    for name in ("mean", "var"):
+        np.testing.assert_allclose(getattr(fast.obs_rms, name), getattr(sb3.obs_rms, name), rtol=1e-9)
+    assert fast.obs_rms.count == pytest.approx(sb3.obs_rms.count) == pytest.approx(401 * n_envs)  # reset + steps
+    # the return statistics, read only when rewards are normalised, are kept only then
+    assert fast.ret_rms.count == pytest.approx(sb3.ret_rms.count if norm_reward else 1e-4)
+    # saved and loaded as SB3's are
+    fast.save(tmp_path / "stats.pkl")
+    loaded = VecNormalize.load(str(tmp_path / "stats.pkl"), make_vec_env("Pendulum-v1", n_envs))
+    assert isinstance(loaded, FastVecNormalize)
+    np.testing.assert_array_equal(loaded.obs_rms.mean, fast.obs_rms.mean)

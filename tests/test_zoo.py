@@ -21,6 +21,7 @@ from tbparse import SummaryReader
 from sb3_lex import BinnedDQN, LexDQN
 from sb3_lex.common.envs import LexChoiceEnv
 from sb3_lex.common.naming import run_label
+from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.zoo import HYPERPARAMS_DIR, HyperparameterError, load_hyperparams
 from sb3_lex.zoo.commands import _ReplayLoader, enjoy_main, record_video_main, train_main
 from sb3_lex.zoo.experiment import LexExperimentManager, continue_schedules
@@ -198,6 +199,9 @@ def test_every_yaml_entry_builds(tmp_path: Path) -> None:
             assert model.get_env().observation_space.shape != (105,)  # 27 dims on Ant-v5 as in the study
             if algo == "lex_dqn":
                 assert model.n_objectives == model.get_env().get_attr("reward_space")[0].shape[0]
+            if manager.normalize:  # the YAML's `normalize` builds sb3_lex's VecNormalize, observations only
+                env = model.get_env()
+                assert isinstance(env, FastVecNormalize) and env.norm_obs and not env.norm_reward, (env_id, env)
             model.get_env().close()
 
 

@@ -32,6 +32,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_lex.common.callbacks import LexEvalCallback, ResumableCheckpointCallback, RunRecordCallback, resume_learning
 from sb3_lex.common.naming import make_run_record, write_run_record
+from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.zoo.hyperparams_files import HyperparameterError
 from sb3_lex.zoo.samplers import N_BINS_APPLIES
 
@@ -345,7 +346,16 @@ class LexExperimentManager(ExperimentManager):
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
         stats = self._checkpoint_companion("vecnormalize") if self.continue_training else None
         if stats is None:
-            return super()._maybe_normalize(env, eval_env)
+            saved_stats = os.path.join(os.path.dirname(self.trained_agent), self.env_name, "vecnormalize.pkl")
+            if not self.normalize or os.path.exists(saved_stats):
+                return super()._maybe_normalize(env, eval_env)
+            # rl_zoo3's new VecNormalize, as FastVecNormalize (the same statistics, less work per step)
+            kwargs = dict(self.normalize_kwargs)
+            if eval_env:
+                kwargs.update(norm_reward=False, training=False)
+            if self.verbose > 0:
+                print(f"Normalization activated: {kwargs}")
+            return FastVecNormalize(env, **kwargs)
         print(f"Loading the checkpoint's VecNormalize stats {stats}")
         env = VecNormalize.load(str(stats), env)
         if eval_env:
