@@ -34,7 +34,8 @@ class FastVecNormalize(VecNormalize):
 
     - the running return and its statistics (``ret_rms``) are not updated while ``norm_reward`` is False, so
       turning reward normalisation on later starts from fresh return statistics;
-    - the observation statistics of a single env use :class:`SingleStepRunningMeanStd`.
+    - the observation statistics of a single env use :class:`SingleStepRunningMeanStd`;
+    - normalising an array observation does not deep-copy it first.
 
     :param venv: the vectorized environment to wrap
     :param kwargs: the arguments of SB3's ``VecNormalize``
@@ -46,6 +47,12 @@ class FastVecNormalize(VecNormalize):
             self.obs_rms = {key: _fast_copy(rms) for key, rms in self.obs_rms.items()}
         else:
             self.obs_rms = _fast_copy(self.obs_rms)
+
+    def normalize_obs(self, obs: np.ndarray | dict[str, np.ndarray]) -> np.ndarray | dict[str, np.ndarray]:
+        # SB3 deep-copies the observation first, which only dicts need (normalising an array makes a new one)
+        if self.norm_obs and isinstance(obs, np.ndarray) and isinstance(self.obs_rms, RunningMeanStd):
+            return self._normalize_obs(obs, self.obs_rms).astype(np.float32)
+        return super().normalize_obs(obs)
 
     def _update_reward(self, reward: np.ndarray) -> None:
         if self.norm_reward:
