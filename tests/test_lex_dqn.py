@@ -47,6 +47,8 @@ def test_objective_count_errors():
         (dict(td_error_decay=1.0), "td_error_decay"),
         (dict(loss_threshold=float("nan")), "loss_threshold"),
         (dict(n_steps=0), "n_steps"),
+        (dict(bootstrap="max"), "bootstrap"),
+        (dict(bootstrap="per_objective", selection="intersection"), "per_objective.*needs selection='sequential'"),
     ],
 )
 def test_bad_options(kwargs, match):
@@ -137,6 +139,34 @@ def test_loss_matches_hand_computed_lexicographic_target():
     model.train(gradient_steps=1, batch_size=16)
     np.testing.assert_allclose(model.objective_losses[0], expected, rtol=1e-5)
     assert model.logger.name_to_value["train/loss"] == pytest.approx(sum(expected), rel=1e-5)
+
+
+def test_per_objective_bootstrap_values_each_objectives_own_best_bins():
+    # one dimension, three bins: objective 1 prefers bins 0 and 1 (within 5% of its best), objective 2 bin 2
+    q_values = th.tensor([[[[1.0, 0.99, 0.5]], [[0.0, 5.0, 9.0]]]])  # (B=1, K=2, D=1, N=3)
+    kwargs = dict(slack=0.05, td_error_slack=0.0, **SMALL)
+    lexicographic = LexDQN("MlpPolicy", LexChoiceEnv(), **kwargs)
+    assert lexicographic._next_bins(q_values).tolist() == [[1]]  # the lexicographic choice, for both objectives
+    per_objective = LexDQN("MlpPolicy", LexChoiceEnv(), bootstrap="per_objective", **kwargs)
+    # objective 1: its own argmax; objective 2: its best among objective 1's preferred bins
+    assert per_objective._next_bins(q_values).tolist() == [[[0], [1]]]
+
+    # and the loss is the Double-DQN loss with those bins
+    per_objective.gamma = 0.9
+    per_objective.learn(100)
+    data = per_objective.replay_buffer.sample(16)
+    with th.no_grad():
+        online = per_objective.q_net(data.next_observations)
+        lex_bins = lexicographic_argmax(online, 0.05, "sequential")
+        next_bins = th.stack([online[:, 0].argmax(-1), lex_bins], dim=1)  # (B, K, D)
+        next_values = per_objective.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
+        target = data.rewards + 0.9 * (1 - data.dones) * next_values
+        current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
+        current = per_objective.q_net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
+        expected = [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
+    per_objective.replay_buffer.sample = lambda *args, **kwargs: data
+    per_objective.train(gradient_steps=1, batch_size=16)
+    np.testing.assert_allclose(per_objective.objective_losses[0], expected, rtol=1e-5)
 
 
 def test_losses_are_available_to_callbacks():

@@ -49,6 +49,7 @@ def test_the_label_is_a_pure_function_of_the_hyperparameters():
         (dict(td_error_slack=3.0), "[SL-01] [TS3] [INT]"),
         (dict(absolute_slack=0.25), "[SL-01] [AS-25] [INT]"),
         (dict(selection="sequential"), "[SL-01] |"),
+        (dict(selection="sequential", bootstrap="per_objective"), "[SL-01] [PO] |"),
         (dict(batch_size=64), "[512,64]"),
         (dict(policy_kwargs=dict(net_arch=[512, 128])), "[512-128,128]"),
         (dict(policy_kwargs=dict(net_arch=[256, 256, 256])), "[256x3,128]"),

@@ -283,16 +283,27 @@ class BinnedDQN(OffPolicyAlgorithm):
             self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
 
+    def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
+        """
+        Double DQN: the bins that the online network's values choose at the next state.
+
+        :param next_q_values: the online network's values of the next observations, ``(batch, *q_shape)``
+        :return: bin indices, ``(batch, D)``
+        """
+        return self.q_net.select_bins(next_q_values)
+
     def _action_values(self, q_values: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """
         Values of the taken bins, combined over dimensions as ``dim_combination`` says.
 
         :param q_values: shape ``(batch, ..., D, N)``
-        :param actions: bin indices, shape ``(batch, D)``
+        :param actions: bin indices, shape ``(batch, D)`` (the same bins for every head), or with the axes between
+            batch and ``D`` that are not critics, e.g. ``(batch, K, D)`` (one set of bins per objective)
         :return: shape ``(batch, ..., 1)`` ("mean") or ``(batch, ..., D)`` ("independent")
         """
-        batch_size, action_dims = actions.shape
-        index = actions.view(batch_size, *([1] * (q_values.dim() - 3)), action_dims, 1).expand(*q_values.shape[:-1], 1)
+        batch_size, *inner_shape = actions.shape
+        leading = [1] * (q_values.dim() - 1 - actions.dim())  # the axes of q_values that actions do not have
+        index = actions.view(batch_size, *leading, *inner_shape, 1).expand(*q_values.shape[:-1], 1)
         values = q_values.gather(-1, index).squeeze(-1)
         return values.mean(dim=-1, keepdim=True) if self.dim_combination == "mean" else values
 
@@ -322,7 +333,7 @@ class BinnedDQN(OffPolicyAlgorithm):
 
             with th.no_grad():
                 # Double DQN: the online network chooses the next bins, the target network values them
-                next_actions = self.q_net.select_bins(self.q_net(replay_data.next_observations))
+                next_actions = self._next_bins(self.q_net(replay_data.next_observations))
                 if n_critics == 1:
                     next_q_values = self._action_values(self.q_net_target(replay_data.next_observations), next_actions)
                 else:

@@ -8,7 +8,8 @@ A label reads ``<env> <model tags> | <reward tags> <size tag>``, e.g.
 - model tags: ``[BIN]`` (BinnedDQN) or ``[LEX]`` (LexDQN) (another algorithm: its name in capitals), ``[EP]``
   (target network copied at episode end), ``[EPS]`` (episodic epsilon decay), ``[<N>S]`` (N bins per dimension,
   when ``n_bins`` is given), ``[NOB]`` (no bias), and for LexDQN ``[LT-5]`` (threshold update rule, loss threshold
-  0.5), ``[SL-01]`` (slack 0.01, always shown) and ``[INT]`` (intersection selection). A number below 1 is written
+  0.5), ``[SL-01]`` (slack 0.01, always shown), ``[INT]`` (intersection selection) and ``[PO]`` (per-objective
+  bootstrap). A number below 1 is written
   as the study did, ``-`` for ``0.`` (0.5: ``-5``, 0.01: ``-01``); 1 or more as it is (``LT1.5``); a per-objective
   slack lists its values (``[SL-01,-1]``); LexDQN's other tolerances are tagged when not 0: ``[AS<x>]``
   (``absolute_slack``) and ``[TS<x>]`` (``td_error_slack``, 1 by default: ``[TS1]``);
@@ -131,6 +132,8 @@ def model_tags(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
             tags.append("TS" + _numbers_tag(params["td_error_slack"]))
         if params["selection"] == "intersection":
             tags.append("INT")
+        if params.get("bootstrap") == "per_objective":
+            tags.append("PO")
     return tags
 
 

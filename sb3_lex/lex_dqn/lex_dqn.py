@@ -24,6 +24,7 @@ from sb3_lex.lex_dqn.policies import (
 )
 
 LEX_UPDATES = ("joint", "threshold")
+BOOTSTRAPS = ("lexicographic", "per_objective")
 
 
 class LexDQN(BinnedDQN):
@@ -33,7 +34,9 @@ class LexDQN(BinnedDQN):
     The Q-network has one head per objective on a shared trunk (output ``(K, D, n_bins)``); the greedy action,
     and the Double-DQN next action, is the lexicographic choice of
     :func:`~sb3_lex.common.selection.lexicographic_argmax`. Each objective's target is
-    ``r_k + gamma * (1 - done) * Q_target_k(s', a*)``, combined over dimensions as in :class:`BinnedDQN`.
+    ``r_k + gamma * (1 - done) * Q_target_k(s', a*)``, combined over dimensions as in :class:`BinnedDQN`, with
+    ``a*`` that choice (or, with ``bootstrap="per_objective"``, objective k's own best bins within what the
+    objectives before it prefer).
     Rewards are read from ``info["vector_reward"]`` (see :class:`~sb3_lex.MultiObjectiveReward`).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy)
@@ -57,6 +60,11 @@ class LexDQN(BinnedDQN):
         ``slack=0.01`` is the best setting of ``benchmarks/lex_choice.py``
     :param td_error_decay: weight of the past in that running mean, in (0, 1): it averages over the last
         ~``1 / (1 - td_error_decay)`` gradient steps
+    :param bootstrap: which next bins each objective's target values: ``"lexicographic"`` (default, as in lmorl's
+        LDQN) the lexicographic choice for every objective, so that each Q_k is its value under the lexicographic
+        policy; ``"per_objective"`` objective k's own best bins among those the objectives before it prefer at the
+        next state (the first objective's plain argmax), so that Q_k is the best value left to it by the earlier
+        objectives (tabular lexicographic Q-learning). ``"per_objective"`` needs ``selection="sequential"``
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -78,11 +86,18 @@ class LexDQN(BinnedDQN):
         absolute_slack: SlackSpec = DEFAULT_ABSOLUTE_SLACK,
         td_error_slack: SlackSpec = DEFAULT_TD_ERROR_SLACK,
         td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
+        bootstrap: str = "lexicographic",
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
         _check_choice("lex_update", lex_update, LEX_UPDATES)
         _check_choice("selection", selection, SELECTION_RULES)
+        _check_choice("bootstrap", bootstrap, BOOTSTRAPS)
+        if bootstrap == "per_objective" and selection != "sequential":
+            raise ValueError(
+                f"bootstrap='per_objective' needs selection='sequential' (each objective's candidates are what the "
+                f"earlier ones prefer), got selection={selection!r}"
+            )
         if not (math.isfinite(loss_threshold) and loss_threshold >= 0):
             raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
         if not 0.0 < td_error_decay < 1.0:
@@ -102,6 +117,7 @@ class LexDQN(BinnedDQN):
         self.absolute_slack = absolute_slack
         self.td_error_slack = td_error_slack
         self.td_error_decay = td_error_decay
+        self.bootstrap = bootstrap
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
         self.objective_losses = np.zeros((0, 0), dtype=np.float32)
         if _init_setup_model:
@@ -152,6 +168,16 @@ class LexDQN(BinnedDQN):
             # OffPolicyAlgorithm warns that n_steps is ignored with a replay_buffer_class: here it chose the class
             warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()
+
+    def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
+        if self.bootstrap == "lexicographic":
+            return super()._next_bins(next_q_values)
+        # Objective k's candidates are the preferred set of objective k - 1 (all bins for the first objective)
+        preferred = self.q_net.choose(next_q_values).preferred
+        bins = [next_q_values[:, 0].argmax(dim=-1)]
+        for k, candidates in enumerate(preferred, start=1):
+            bins.append(th.where(candidates, next_q_values[:, k], -th.inf).argmax(dim=-1))
+        return th.stack(bins, dim=1)  # (batch, K, D)
 
     def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
         """:return: the reward vectors as ``(batch, K, 1)``, to broadcast against each objective's values"""
