@@ -25,7 +25,7 @@ base:
       - sb3_lex.MultiObjectiveReward:
           objectives: "5FWD+HLT+CST"
       - sb3_lex.MultiDiscreteToBox:
-          n_bins: 5
+          n_bins: 7
     # Observations normalised, rewards not (LexDQN reads reward vectors; `normalize: true` would scale rewards too)
     normalize: {norm_obs: true, norm_reward: false}
     learning_rate: !!float 3e-4
@@ -34,7 +34,7 @@ base:
     batch_size: 128
     gamma: 0.995
     train_freq: 4
-    n_steps: 3
+    n_steps: 5
     target_update_interval: 1000
     exploration_fraction: 0.2
     exploration_final_eps: 0.05

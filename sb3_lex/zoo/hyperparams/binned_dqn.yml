@@ -5,7 +5,7 @@
 # RewardComponentsCallback logs them (episode/<COMPONENT>, episode/obj<k>, rollout/ep_<COMPONENT>_mean), and its
 # `scalar_reward` says what the agent maximises ("env": the env's own reward; "sum": the weighted objectives).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R6": observation normalisation, 3-step returns,
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R11": 7 bins, observation normalisation, 5-step returns,
 # per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.995), on the env's own reward
 # (FWD + HLT + CST on Ant-v4), with 27-dim observations as in the original study.
 Ant-v4: &ant
@@ -18,7 +18,7 @@ Ant-v4: &ant
         objectives: "[FWD,HLT,CST]"
         scalar_reward: env
     - sb3_lex.MultiDiscreteToBox:
-        n_bins: 5
+        n_bins: 7
   # Observations normalised, rewards not (LexDQN reads reward vectors; `normalize: true` would scale rewards too)
   normalize: {norm_obs: true, norm_reward: false}
   learning_rate: !!float 3e-4
@@ -27,7 +27,7 @@ Ant-v4: &ant
   batch_size: 128
   gamma: 0.995
   train_freq: 4
-  n_steps: 3
+  n_steps: 5
   target_update_interval: 1000
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
@@ -50,7 +50,7 @@ HalfCheetah-v5: &mujoco
         objectives: "[FWD,CST]"
         scalar_reward: env
     - sb3_lex.MultiDiscreteToBox:
-        n_bins: 5
+        n_bins: 7
 HalfCheetah-v4: *mujoco
 
 Hopper-v5: &hopper
@@ -60,7 +60,7 @@ Hopper-v5: &hopper
         objectives: "[FWD,HLT,CST]"
         scalar_reward: env
     - sb3_lex.MultiDiscreteToBox:
-        n_bins: 5
+        n_bins: 7
 Hopper-v4: *hopper
 Walker2d-v5: *hopper
 Walker2d-v4: *hopper

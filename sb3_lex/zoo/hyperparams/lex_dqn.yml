@@ -3,7 +3,7 @@
 # policy_kwargs, ...) is a LexDQN constructor argument. MultiObjectiveReward gives the objectives, highest
 # priority first (info["vector_reward"], reward_space); MultiDiscreteToBox bins the Box actions (inside it).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R6": observation normalisation, 3-step returns,
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R11": 7 bins, observation normalisation, 5-step returns,
 # per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.995), LexDQN's default rules
 # (joint update, sequential selection), 27-dim observations as in the original study.
 Ant-v4: &ant
@@ -15,7 +15,7 @@ Ant-v4: &ant
     - sb3_lex.MultiObjectiveReward:
         objectives: "[5FWD,HLT,CST]"
     - sb3_lex.MultiDiscreteToBox:
-        n_bins: 5
+        n_bins: 7
   # Observations normalised, rewards not (LexDQN reads reward vectors; `normalize: true` would scale rewards too)
   normalize: {norm_obs: true, norm_reward: false}
   learning_rate: !!float 3e-4
@@ -24,7 +24,7 @@ Ant-v4: &ant
   batch_size: 128
   gamma: 0.995
   train_freq: 4
-  n_steps: 3
+  n_steps: 5
   target_update_interval: 1000
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
@@ -47,7 +47,7 @@ HalfCheetah-v5: &cheetah
     - sb3_lex.MultiObjectiveReward:
         objectives: "[FWD,CST]"
     - sb3_lex.MultiDiscreteToBox:
-        n_bins: 5
+        n_bins: 7
 HalfCheetah-v4: *cheetah
 
 Hopper-v5: &hopper
@@ -56,7 +56,7 @@ Hopper-v5: &hopper
     - sb3_lex.MultiObjectiveReward:
         objectives: "[FWD,HLT,CST]"
     - sb3_lex.MultiDiscreteToBox:
-        n_bins: 5
+        n_bins: 7
 Hopper-v4: *hopper
 Walker2d-v5: *hopper
 Walker2d-v4: *hopper
