@@ -13,7 +13,7 @@ class SingleStepRunningMeanStd(RunningMeanStd):
     """
     SB3's ``RunningMeanStd`` whose update from a batch of one sample is SB3's parallel update written out for
     that case (the batch's mean is the sample, its variance 0), instead of numpy's generic ``mean`` and ``var``:
-    the same statistics, ~5x faster at every step of a single env.
+    the same statistics, ~7x faster at every step of a single env (34 -> 5 us for 27 dimensions on a 2-core Xeon).
     """
 
     def update(self, arr: np.ndarray) -> None:
