@@ -123,20 +123,29 @@ def test_joint_rule_trains_every_objective():
     assert (_one_step(model) > 0).all()
 
 
+def hand_computed_losses(model: LexDQN, data, next_bins: th.Tensor) -> list[float]:
+    """The two objectives' Huber losses of a gamma=0.9 Double-DQN step with these next bins, ``(B, K, D)``."""
+    with th.no_grad():
+        next_values = model.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
+        target = data.rewards + 0.9 * (1 - data.dones) * next_values  # (B, K)
+        current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
+        current = model.q_net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
+        return [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
+
+
+def train_one_step_on(model: LexDQN, data) -> None:
+    model.replay_buffer.sample = lambda *args, **kwargs: data
+    model.train(gradient_steps=1, batch_size=16)
+
+
 def test_loss_matches_hand_computed_lexicographic_target():
     model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, td_error_slack=0.0, **SMALL)
     model.learn(100)
     data = model.replay_buffer.sample(16)
     with th.no_grad():
         next_bins = lexicographic_argmax(model.q_net(data.next_observations), 0.05, "sequential")
-        index = next_bins[:, None, :, None].expand(-1, 2, -1, 1)
-        next_values = model.q_net_target(data.next_observations).gather(-1, index)[..., 0].mean(-1)  # (B, K)
-        target = data.rewards + 0.9 * (1 - data.dones) * next_values
-        current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
-        current = model.q_net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
-        expected = [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
-    model.replay_buffer.sample = lambda *args, **kwargs: data
-    model.train(gradient_steps=1, batch_size=16)
+    expected = hand_computed_losses(model, data, next_bins[:, None].expand(-1, 2, -1))
+    train_one_step_on(model, data)
     np.testing.assert_allclose(model.objective_losses[0], expected, rtol=1e-5)
     assert model.logger.name_to_value["train/loss"] == pytest.approx(sum(expected), rel=1e-5)
 
@@ -157,15 +166,9 @@ def test_per_objective_bootstrap_values_each_objectives_own_best_bins():
     data = per_objective.replay_buffer.sample(16)
     with th.no_grad():
         online = per_objective.q_net(data.next_observations)
-        lex_bins = lexicographic_argmax(online, 0.05, "sequential")
-        next_bins = th.stack([online[:, 0].argmax(-1), lex_bins], dim=1)  # (B, K, D)
-        next_values = per_objective.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
-        target = data.rewards + 0.9 * (1 - data.dones) * next_values
-        current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
-        current = per_objective.q_net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
-        expected = [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
-    per_objective.replay_buffer.sample = lambda *args, **kwargs: data
-    per_objective.train(gradient_steps=1, batch_size=16)
+        next_bins = th.stack([online[:, 0].argmax(-1), lexicographic_argmax(online, 0.05, "sequential")], dim=1)
+    expected = hand_computed_losses(per_objective, data, next_bins)
+    train_one_step_on(per_objective, data)
     np.testing.assert_allclose(per_objective.objective_losses[0], expected, rtol=1e-5)
 
 
