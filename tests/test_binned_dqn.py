@@ -124,6 +124,40 @@ def test_per_dimension_exploration(per_dimension):
     np.testing.assert_array_equal(model.predict(obs)[0], greedy)
 
 
+@pytest.mark.parametrize("per_dimension", [False, True])
+def test_bin_noise_moves_greedy_bins_by_rounded_gaussian_steps(per_dimension):
+    model = BinnedDQN(
+        "MlpPolicy", "Ant-v4", n_bins=7, bin_noise_std=1.0, per_dimension_exploration=per_dimension, seed=0, **SMALL
+    )
+    obs = np.stack([model.observation_space.sample() for _ in range(3000)])
+    greedy, _ = model.predict(obs, deterministic=True)
+    model.exploration_rate = 0.0
+    np.random.seed(0)
+    noisy = model.predict(obs)[0]
+    assert noisy.shape == greedy.shape and noisy.min() >= 0 and noisy.max() <= 6
+    # away from the ends, the shift is a rounded N(0, 1): 0 with probability 0.383, +-1 with 0.242 each
+    inner = (greedy >= 2) & (greedy <= 4)
+    shifts = (noisy - greedy)[inner]
+    assert np.mean(shifts == 0) == pytest.approx(0.383, abs=0.03)
+    assert np.mean(shifts == 1) == pytest.approx(0.242, abs=0.03) and np.mean(shifts == -1) == pytest.approx(0.242, abs=0.03)
+    # greedy evaluation is untouched, and so is a model without noise
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], greedy)
+    model.bin_noise_std = 0.0
+    np.testing.assert_array_equal(model.predict(obs)[0], greedy)
+
+
+def test_bin_noise_single_discrete_observation_keeps_its_shape():
+    model = BinnedDQN("MlpPolicy", "CartPole-v1", bin_noise_std=2.0, exploration_initial_eps=0.0, seed=0)
+    action, _ = model.predict(model.observation_space.sample())
+    assert action.shape == () and action in (0, 1)
+
+
+@pytest.mark.parametrize("bad", [-0.5, float("nan"), True, "1"])
+def test_bin_noise_std_rejects_bad_values(bad):
+    with pytest.raises(ValueError, match="bin_noise_std"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", bin_noise_std=bad)
+
+
 @pytest.mark.parametrize("dim_combination", ["mean", "independent"])
 def test_train_changes_weights_and_target_is_double_dqn(dim_combination):
     model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, dim_combination=dim_combination, **SMALL)

@@ -96,6 +96,9 @@ class BinnedDQN(OffPolicyAlgorithm):
     :param per_dimension_exploration: ``False`` (SB3's DQN): with probability epsilon the whole action is random;
         ``True`` (DecQN): each action dimension independently takes a random bin with probability epsilon, the
         others stay greedy
+    :param bin_noise_std: standard deviation, in bins, of Gaussian noise added to every greedy bin while training
+        (rounded to a whole bin and clipped to the dimension's bins; 0, the default: none). Noise around the greedy
+        bin explores near the current action; epsilon's random bins still apply on top of it
     :param critic_target: with twin critics (``policy_kwargs=dict(n_critics=2)``), how their target values at the
         next bins are combined: ``"min"`` (clipped double Q, as TD3) or ``"mean"``
     :param dim_combination: how the per-dimension values form the TD error: ``"mean"`` (BDQ / DecQN:
@@ -146,6 +149,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         exploration_decay: float = 0.99,
         exploration_warmup_episodes: int = 0,
         per_dimension_exploration: bool = False,
+        bin_noise_std: float = 0.0,
         critic_target: str = "min",
         dim_combination: str = "mean",
         max_grad_norm: float = 10,
@@ -172,6 +176,8 @@ class BinnedDQN(OffPolicyAlgorithm):
         for name, eps in epsilons.items():
             if not 0.0 <= eps <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {eps}")
+        if isinstance(bin_noise_std, bool) or not (isinstance(bin_noise_std, int | float) and bin_noise_std >= 0):
+            raise ValueError(f"bin_noise_std must be a number >= 0 (a standard deviation in bins), got {bin_noise_std!r}")
 
         super().__init__(
             policy,
@@ -208,6 +214,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.exploration_decay = exploration_decay
         self.exploration_warmup_episodes = exploration_warmup_episodes
         self.per_dimension_exploration = per_dimension_exploration
+        self.bin_noise_std = bin_noise_std
         self.critic_target = critic_target
         self.dim_combination = dim_combination
         self.max_grad_norm = max_grad_norm
@@ -379,7 +386,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         :return: the model's action and the next state
         """
         if not deterministic and self.per_dimension_exploration:
-            action, state = self.policy.predict(observation, state, episode_start, deterministic)
+            action, state = self._noisy_greedy(observation, state, episode_start)
             # Discrete: one dimension, so this is the same as whole-action exploration
             explore = np.random.rand(*action.shape) < self.exploration_rate
             if explore.any():
@@ -395,8 +402,23 @@ class BinnedDQN(OffPolicyAlgorithm):
                 action = np.array([self.action_space.sample() for _ in range(n_batch)])
             else:
                 action = np.array(self.action_space.sample())
+        elif not deterministic:
+            action, state = self._noisy_greedy(observation, state, episode_start)
         else:
             action, state = self.policy.predict(observation, state, episode_start, deterministic)
+        return action, state
+
+    def _noisy_greedy(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None,
+        episode_start: np.ndarray | None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """:return: the greedy bins, moved by ``bin_noise_std`` Gaussian noise (rounded, clipped to the valid bins)"""
+        action, state = self.policy.predict(observation, state, episode_start, deterministic=True)
+        if self.bin_noise_std > 0:
+            shift = np.rint(np.random.standard_normal(action.shape) * self.bin_noise_std).astype(action.dtype)
+            action = np.clip(action + shift, 0, self._bins_per_dimension - 1).reshape(action.shape)
         return action, state
 
     def learn(
