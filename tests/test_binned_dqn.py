@@ -152,6 +152,12 @@ def test_bin_noise_single_discrete_observation_keeps_its_shape():
     assert action.shape == () and action in (0, 1)
 
 
+@pytest.mark.parametrize("bad", [0, -1.0, float("inf"), float("nan"), True, "0.1"])
+def test_reward_scale_rejects_bad_values(bad):
+    with pytest.raises(ValueError, match="reward_scale"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", reward_scale=bad)
+
+
 @pytest.mark.parametrize("bad", [-0.5, float("nan"), True, "1"])
 def test_bin_noise_std_rejects_bad_values(bad):
     with pytest.raises(ValueError, match="bin_noise_std"):
@@ -171,14 +177,15 @@ def test_train_changes_weights_and_target_is_double_dqn(dim_combination):
     assert all(th.equal(b, a) for b, a in zip(target_before, model.q_net_target.parameters(), strict=True))
 
 
-def test_loss_matches_hand_computed_double_dqn_target():
-    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, **SMALL)
+@pytest.mark.parametrize("reward_scale", [1.0, 0.1])
+def test_loss_matches_hand_computed_double_dqn_target(reward_scale):
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, reward_scale=reward_scale, **SMALL)
     model.learn(60)
     data = model.replay_buffer.sample(16)
     with th.no_grad():
         next_bins = model.q_net(data.next_observations).argmax(-1)  # online network chooses
         next_values = model.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
-        target = data.rewards[:, 0] + 0.9 * (1 - data.dones[:, 0]) * next_values
+        target = reward_scale * data.rewards[:, 0] + 0.9 * (1 - data.dones[:, 0]) * next_values
         current = model.q_net(data.observations).gather(-1, data.actions.long()[..., None])[..., 0].mean(-1)
     expected = th.nn.functional.smooth_l1_loss(current, target)
     model.replay_buffer.sample = lambda *args, **kwargs: data

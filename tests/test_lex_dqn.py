@@ -127,7 +127,7 @@ def hand_computed_losses(model: LexDQN, data, next_bins: th.Tensor) -> list[floa
     """The two objectives' Huber losses of a gamma=0.9 Double-DQN step with these next bins, ``(B, K, D)``."""
     with th.no_grad():
         next_values = model.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
-        target = data.rewards + 0.9 * (1 - data.dones) * next_values  # (B, K)
+        target = model.reward_scale * data.rewards + 0.9 * (1 - data.dones) * next_values  # (B, K)
         current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
         current = model.q_net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
         return [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
@@ -138,8 +138,11 @@ def train_one_step_on(model: LexDQN, data) -> None:
     model.train(gradient_steps=1, batch_size=16)
 
 
-def test_loss_matches_hand_computed_lexicographic_target():
-    model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, td_error_slack=0.0, **SMALL)
+@pytest.mark.parametrize("reward_scale", [1.0, 0.1])
+def test_loss_matches_hand_computed_lexicographic_target(reward_scale):
+    model = LexDQN(
+        "MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, td_error_slack=0.0, reward_scale=reward_scale, **SMALL
+    )
     model.learn(100)
     data = model.replay_buffer.sample(16)
     with th.no_grad():

@@ -1,3 +1,4 @@
+import math
 import warnings
 from typing import Any, ClassVar, TypeVar
 
@@ -103,6 +104,9 @@ class BinnedDQN(OffPolicyAlgorithm):
         next bins are combined: ``"min"`` (clipped double Q, as TD3) or ``"mean"``
     :param dim_combination: how the per-dimension values form the TD error: ``"mean"`` (BDQ / DecQN:
         ``Q(s, a) = mean_d Q_d(s, a_d)``, one target per transition) or ``"independent"`` (one TD target per dimension)
+    :param reward_scale: factor (> 0) on the rewards of the TD targets, so that the Q-values (and any absolute
+        slack) are in scaled units; the env, its logs and the returns reported stay unscaled. Large returns (Ant's
+        ~1000 with gamma close to 1) take many gradient steps to reach from a normalised trunk; 1 (default): none
     :param max_grad_norm: The maximum value for the gradient clipping
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -152,6 +156,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         bin_noise_std: float = 0.0,
         critic_target: str = "min",
         dim_combination: str = "mean",
+        reward_scale: float = 1.0,
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -176,6 +181,8 @@ class BinnedDQN(OffPolicyAlgorithm):
         for name, eps in epsilons.items():
             if not 0.0 <= eps <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {eps}")
+        if isinstance(reward_scale, bool) or not (isinstance(reward_scale, int | float) and 0 < reward_scale < math.inf):
+            raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
         if isinstance(bin_noise_std, bool) or not (isinstance(bin_noise_std, int | float) and bin_noise_std >= 0):
             raise ValueError(f"bin_noise_std must be a number >= 0 (a standard deviation in bins), got {bin_noise_std!r}")
 
@@ -217,6 +224,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.bin_noise_std = bin_noise_std
         self.critic_target = critic_target
         self.dim_combination = dim_combination
+        self.reward_scale = reward_scale
         self.max_grad_norm = max_grad_norm
         # For updating the target network with multiple envs
         self._n_calls = 0
@@ -315,8 +323,8 @@ class BinnedDQN(OffPolicyAlgorithm):
         return values.mean(dim=-1, keepdim=True) if self.dim_combination == "mean" else values
 
     def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """:return: the rewards, shaped to broadcast against :meth:`_action_values` (``(batch, 1)``)"""
-        return replay_data.rewards
+        """:return: the rewards times ``reward_scale``, shaped to broadcast against :meth:`_action_values` (``(batch, 1)``)"""
+        return replay_data.rewards * self.reward_scale
 
     def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
         """:return: the loss to back-propagate (Huber)"""

@@ -180,8 +180,8 @@ class LexDQN(BinnedDQN):
         return th.stack(bins, dim=1)  # (batch, K, D)
 
     def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """:return: the reward vectors as ``(batch, K, 1)``, to broadcast against each objective's values"""
-        return replay_data.rewards.unsqueeze(-1)
+        """:return: the reward vectors times ``reward_scale``, as ``(batch, K, 1)`` to broadcast against each objective's Q"""
+        return replay_data.rewards.unsqueeze(-1) * self.reward_scale
 
     def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
         # One Huber loss per objective, shape (K,)
