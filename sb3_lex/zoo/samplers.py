@@ -48,7 +48,7 @@ def convert_binned_dqn_params(params: dict[str, Any]) -> dict[str, Any]:
 
 def _suggest_binned_dqn(trial: optuna.Trial) -> None:
     trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True)
-    trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995])
+    trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995, 0.998])
     trial.suggest_categorical("batch_size", [32, 64, 128, 256])
     trial.suggest_categorical("train_freq", [1, 4, 8])
     trial.suggest_int("target_update_interval", 100, 20_000, log=True)

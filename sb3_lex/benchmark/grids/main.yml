@@ -32,7 +32,7 @@ base:
     buffer_size: 200000
     learning_starts: 5000
     batch_size: 128
-    gamma: 0.995
+    gamma: 0.998
     train_freq: 4
     n_steps: 5
     target_update_interval: 1000

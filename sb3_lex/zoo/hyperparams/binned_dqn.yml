@@ -5,8 +5,8 @@
 # RewardComponentsCallback logs them (episode/<COMPONENT>, episode/obj<k>, rollout/ep_<COMPONENT>_mean), and its
 # `scalar_reward` says what the agent maximises ("env": the env's own reward; "sum": the weighted objectives).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R11": 7 bins, observation normalisation, 5-step returns,
-# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.995), on the env's own reward
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R14": 7 bins, observation normalisation, 5-step returns,
+# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.998), on the env's own reward
 # (FWD + HLT + CST on Ant-v4), with 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
@@ -25,7 +25,7 @@ Ant-v4: &ant
   buffer_size: 200000
   learning_starts: 5000
   batch_size: 128
-  gamma: 0.995
+  gamma: 0.998
   train_freq: 4
   n_steps: 5
   target_update_interval: 1000

@@ -3,8 +3,8 @@
 # policy_kwargs, ...) is a LexDQN constructor argument. MultiObjectiveReward gives the objectives, highest
 # priority first (info["vector_reward"], reward_space); MultiDiscreteToBox bins the Box actions (inside it).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R11": 7 bins, observation normalisation, 5-step returns,
-# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.995), LexDQN's default rules
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R14": 7 bins, observation normalisation, 5-step returns,
+# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.998), LexDQN's default rules
 # (joint update, sequential selection), 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
@@ -22,7 +22,7 @@ Ant-v4: &ant
   buffer_size: 200000
   learning_starts: 5000
   batch_size: 128
-  gamma: 0.995
+  gamma: 0.998
   train_freq: 4
   n_steps: 5
   target_update_interval: 1000
