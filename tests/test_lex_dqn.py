@@ -361,3 +361,56 @@ def test_the_original_rule_has_no_other_tolerance():
     original.learn(60)
     assert original.q_net.effective_absolute_slacks == (0.0, 0.0)
     assert "q_net.td_error_mean_square" in LexDQN("MlpPolicy", LexChoiceEnv(), **SMALL).policy.state_dict()
+
+
+def test_scalarised_exploration_acts_on_the_summed_values_in_training_only():
+    no_epsilon = dict(exploration_initial_eps=0.0, exploration_final_eps=0.0)
+    model = LexDQN("MlpPolicy", ant(), n_bins=5, scalarised_exploration=1.0, **no_epsilon, **SMALL)
+    model.learn(60)
+    observations = np.stack([model.observation_space.sample() for _ in range(200)])
+    with th.no_grad():
+        q_values = model.q_net(th.as_tensor(observations))
+    summed, lexicographic = q_values.sum(dim=1).argmax(dim=-1).numpy(), model.q_net.choose(q_values).bins.numpy()
+    assert np.any(summed != lexicographic), "the test needs observations where the two choices differ"
+    rollout = []
+    for obs in observations:
+        model._last_obs = obs[None]
+        rollout.append(model._sample_action(learning_starts=0)[0][0])
+    np.testing.assert_array_equal(np.array(rollout), summed)
+    # greedy evaluation, and predict() outside a rollout, stay lexicographic
+    np.testing.assert_array_equal(model.predict(observations, deterministic=True)[0], lexicographic)
+    np.testing.assert_array_equal(model.predict(observations)[0], lexicographic)
+    # the default never acts on the sum
+    model.scalarised_exploration, model._scalarised_envs[:] = 0.0, False
+    model._last_obs = observations[:1]
+    np.testing.assert_array_equal(model._sample_action(learning_starts=0)[0][0], lexicographic[0])
+
+
+def test_scalarised_exploration_is_drawn_per_episode():
+    model = LexDQN("MlpPolicy", make_vec_env(LexChoiceEnv, n_envs=4), scalarised_exploration=0.3, **SMALL)
+    np.random.seed(0)
+    shares = []
+    for _ in range(2000):
+        model._draw_scalarised_episodes(np.ones(4, dtype=bool))
+        shares.append(model._scalarised_envs.mean())
+    assert np.mean(shares) == pytest.approx(0.3, abs=0.02)
+    # envs whose episodes go on keep their draw
+    flags = model._scalarised_envs.copy()
+    model._draw_scalarised_episodes(np.array([True, False, False, False]))
+    np.testing.assert_array_equal(model._scalarised_envs[1:], flags[1:])
+    # learning draws once at its start and again at every episode end
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), scalarised_exploration=0.5, **SMALL)
+    draws, draw = [], model._draw_scalarised_episodes
+    model._draw_scalarised_episodes = lambda starting: (draws.append(int(starting.sum())), draw(starting))
+    model.learn(200)
+    assert model._finished_episodes > 5 and sum(draws) == model._finished_episodes + 1
+    # a share set to 0 ends the scalarised episodes as they finish
+    model.scalarised_exploration = 0.0
+    model.learn(200, reset_num_timesteps=False)
+    assert not model._scalarised_envs.any()
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), True, "0.5"])
+def test_scalarised_exploration_rejects_bad_values(bad):
+    with pytest.raises(ValueError, match="scalarised_exploration"):
+        LexDQN("MlpPolicy", LexChoiceEnv(), scalarised_exploration=bad)

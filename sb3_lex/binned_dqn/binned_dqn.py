@@ -416,6 +416,15 @@ class BinnedDQN(OffPolicyAlgorithm):
             action, state = self.policy.predict(observation, state, episode_start, deterministic)
         return action, state
 
+    def _behaviour_greedy(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None,
+        episode_start: np.ndarray | None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """:return: the bins that exploration starts from while training: the greedy ones (a hook for subclasses)"""
+        return self.policy.predict(observation, state, episode_start, deterministic=True)
+
     def _noisy_greedy(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
@@ -423,7 +432,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         episode_start: np.ndarray | None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """:return: the greedy bins, moved by ``bin_noise_std`` Gaussian noise (rounded, clipped to the valid bins)"""
-        action, state = self.policy.predict(observation, state, episode_start, deterministic=True)
+        action, state = self._behaviour_greedy(observation, state, episode_start)
         if self.bin_noise_std > 0:
             shift = np.rint(np.random.standard_normal(action.shape) * self.bin_noise_std).astype(action.dtype)
             action = np.clip(action + shift, 0, self._bins_per_dimension - 1).reshape(action.shape)

@@ -4,9 +4,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples
 from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
@@ -65,6 +67,12 @@ class LexDQN(BinnedDQN):
         policy; ``"per_objective"`` objective k's own best bins among those the objectives before it prefer at the
         next state (the first objective's plain argmax), so that Q_k is the best value left to it by the earlier
         objectives (tabular lexicographic Q-learning). ``"per_objective"`` needs ``selection="sequential"``
+    :param scalarised_exploration: share, in [0, 1], of training episodes (drawn per env at each episode start)
+        that act greedily on the sum of the objectives' values, ``sum_k Q_k`` (the objectives as weighted in the
+        reward spec), instead of the lexicographic choice; epsilon and ``bin_noise_std`` apply on top. 0
+        (default): every episode is lexicographic. The lexicographic choice can stay where the first objective's
+        one-step gains are below its slack (an Ant that stands); these episodes give every head the data of the
+        scalar trade-off. Greedy evaluation (``deterministic=True``) is always lexicographic
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -87,6 +95,7 @@ class LexDQN(BinnedDQN):
         td_error_slack: SlackSpec = DEFAULT_TD_ERROR_SLACK,
         td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
         bootstrap: str = "lexicographic",
+        scalarised_exploration: float = 0.0,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -102,6 +111,10 @@ class LexDQN(BinnedDQN):
             raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
         if not 0.0 < td_error_decay < 1.0:
             raise ValueError(f"td_error_decay must lie in (0, 1), got {td_error_decay}")
+        if isinstance(scalarised_exploration, bool) or not (
+            isinstance(scalarised_exploration, int | float) and 0.0 <= scalarised_exploration <= 1.0
+        ):
+            raise ValueError(f"scalarised_exploration must be a share in [0, 1], got {scalarised_exploration!r}")
         slacks = dict(slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack)
         for name, value in slacks.items():
             # The count per objective is checked once K is known (_setup_model); the values here
@@ -118,6 +131,7 @@ class LexDQN(BinnedDQN):
         self.td_error_slack = td_error_slack
         self.td_error_decay = td_error_decay
         self.bootstrap = bootstrap
+        self.scalarised_exploration = scalarised_exploration
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
         self.objective_losses = np.zeros((0, 0), dtype=np.float32)
         if _init_setup_model:
@@ -168,6 +182,10 @@ class LexDQN(BinnedDQN):
             # OffPolicyAlgorithm warns that n_steps is ignored with a replay_buffer_class: here it chose the class
             warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()
+        # Which envs' current episodes act on the summed values (scalarised_exploration), and whether predict() is
+        # choosing a training action
+        self._scalarised_envs = np.zeros(self.n_envs, dtype=bool)
+        self._in_rollout = False
 
     def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
         if self.bootstrap == "lexicographic":
@@ -213,12 +231,66 @@ class LexDQN(BinnedDQN):
             for k, rms in enumerate(self.q_net.td_error_rms().tolist(), start=1):
                 self.logger.record(f"train/td_error_rms_obj{k}", rms)
 
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        resets = reset_num_timesteps or self._last_obs is None  # as OffPolicyAlgorithm decides to reset the env
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if resets:
+            self._draw_scalarised_episodes(np.ones(self.n_envs, dtype=bool))
+        return result
+
+    def _draw_scalarised_episodes(self, starting: np.ndarray) -> None:
+        """Draws, for the envs whose episodes start, whether they act on the summed values."""
+        if self.scalarised_exploration == 0:
+            self._scalarised_envs[starting] = False
+        elif starting.any():
+            self._scalarised_envs[starting] = np.random.rand(int(starting.sum())) < self.scalarised_exploration
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        self._draw_scalarised_episodes(np.asarray(dones, dtype=bool))
+
+    def _behaviour_greedy(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None,
+        episode_start: np.ndarray | None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        action, state = super()._behaviour_greedy(observation, state, episode_start)
+        if self._in_rollout and self._scalarised_envs.any():
+            with th.no_grad():
+                obs_tensor, _ = self.policy.obs_to_tensor(observation)
+                scalar_bins = self.q_net(obs_tensor).sum(dim=1).argmax(dim=-1).cpu().numpy().reshape(action.shape)
+            scalarised = self._scalarised_envs.reshape(-1, *([1] * (action.ndim - 1)))
+            action = np.where(scalarised, scalar_bins, action)
+        return action, state
+
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         # The preferred-set diagnostics: recorded at the rollout steps that computed a greedy action
         self.q_net.last_preferred = None
-        actions = super()._sample_action(learning_starts, action_noise, n_envs)
+        self._in_rollout = True
+        try:
+            actions = super()._sample_action(learning_starts, action_noise, n_envs)
+        finally:
+            self._in_rollout = False
+        if self.scalarised_exploration > 0:
+            self.logger.record_mean("rollout/scalarised_share", float(self._scalarised_envs.mean()))
         if self.q_net.last_preferred is not None:
             for k, size in enumerate(preferred_set_sizes(self.q_net.last_preferred).tolist(), start=1):
                 self.logger.record_mean(f"rollout/preferred_bins_obj{k}", size)
