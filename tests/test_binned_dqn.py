@@ -158,7 +158,7 @@ def test_reward_scale_rejects_bad_values(bad):
         BinnedDQN("MlpPolicy", "Pendulum-v1", reward_scale=bad)
 
 
-@pytest.mark.parametrize("bad", [-0.5, float("nan"), True, "1"])
+@pytest.mark.parametrize("bad", [-0.5, float("nan"), float("inf"), True, "1"])
 def test_bin_noise_std_rejects_bad_values(bad):
     with pytest.raises(ValueError, match="bin_noise_std"):
         BinnedDQN("MlpPolicy", "Pendulum-v1", bin_noise_std=bad)

@@ -105,8 +105,9 @@ class BinnedDQN(OffPolicyAlgorithm):
     :param dim_combination: how the per-dimension values form the TD error: ``"mean"`` (BDQ / DecQN:
         ``Q(s, a) = mean_d Q_d(s, a_d)``, one target per transition) or ``"independent"`` (one TD target per dimension)
     :param reward_scale: factor (> 0) on the rewards of the TD targets, so that the Q-values (and any absolute
-        slack) are in scaled units; the env, its logs and the returns reported stay unscaled. Large returns (Ant's
-        ~1000 with gamma close to 1) take many gradient steps to reach from a normalised trunk; 1 (default): none
+        slack) are in scaled units; the env, its logs and the returns reported stay unscaled. 1 (default): none.
+        The scale sets which TD errors fall in the Huber loss's linear part: on Ant, 0.1 and 3 both learned worse
+        than 1 (benchmarks/RESULTS.md)
     :param max_grad_norm: The maximum value for the gradient clipping
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -183,8 +184,8 @@ class BinnedDQN(OffPolicyAlgorithm):
                 raise ValueError(f"{name} must lie in [0, 1], got {eps}")
         if isinstance(reward_scale, bool) or not (isinstance(reward_scale, int | float) and 0 < reward_scale < math.inf):
             raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
-        if isinstance(bin_noise_std, bool) or not (isinstance(bin_noise_std, int | float) and bin_noise_std >= 0):
-            raise ValueError(f"bin_noise_std must be a number >= 0 (a standard deviation in bins), got {bin_noise_std!r}")
+        if isinstance(bin_noise_std, bool) or not (isinstance(bin_noise_std, int | float) and 0 <= bin_noise_std < math.inf):
+            raise ValueError(f"bin_noise_std must be a finite number >= 0 (a std in bins), got {bin_noise_std!r}")
 
         super().__init__(
             policy,
