@@ -271,6 +271,10 @@ class BinnedDQN(OffPolicyAlgorithm):
     ) -> None:
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         self._finished_episodes += int(np.count_nonzero(dones))
+        self._on_episodes_end(np.asarray(dones, dtype=bool))
+
+    def _on_episodes_end(self, ended: np.ndarray) -> None:
+        """Called after every env step with which envs' episodes just ended, ``(n_envs,)`` (a hook for subclasses)."""
 
     def _update_target(self) -> None:
         polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)

@@ -4,7 +4,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
@@ -252,17 +251,8 @@ class LexDQN(BinnedDQN):
         elif starting.any():
             self._scalarised_envs[starting] = np.random.rand(int(starting.sum())) < self.scalarised_exploration
 
-    def _store_transition(
-        self,
-        replay_buffer: ReplayBuffer,
-        buffer_action: np.ndarray,
-        new_obs: np.ndarray | dict[str, np.ndarray],
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        self._draw_scalarised_episodes(np.asarray(dones, dtype=bool))
+    def _on_episodes_end(self, ended: np.ndarray) -> None:
+        self._draw_scalarised_episodes(ended)
 
     def _behaviour_greedy(
         self,
