@@ -8,7 +8,7 @@ from stable_baselines3.common.envs import IdentityEnv, IdentityEnvMultiDiscrete
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import ConstantSchedule
 
-from sb3_lex import BinnedDQN, MultiDiscreteToBox
+from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox
 from sb3_lex.binned_dqn.policies import BinnedDQNPolicy
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
@@ -96,6 +96,23 @@ def test_layer_norm_trunk(tmp_path, bias):
     assert loaded.policy.q_net_kwargs["layer_norm"] and isinstance(loaded.q_net.q_net[1], th.nn.LayerNorm)
     # the default trunk has none
     assert not any(isinstance(m, th.nn.LayerNorm) for m in BinnedDQN("MlpPolicy", "Pendulum-v1").q_net.modules())
+
+
+def test_layer_norm_first_layer_only(tmp_path):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[32, 16, 8], layer_norm="first"))
+    kinds = [type(m).__name__ for m in model.q_net.q_net]
+    assert kinds == ["Linear", "LayerNorm", "ReLU", "Linear", "ReLU", "Linear", "ReLU", "Linear"]
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip")
+    assert [type(m).__name__ for m in loaded.q_net.q_net] == kinds
+    lex = LexDQN("MlpPolicy", "Pendulum-v1", n_objectives=2, policy_kwargs=dict(net_arch=[16, 8], layer_norm="first"))
+    assert [type(m).__name__ for m in lex.q_net.q_net].count("LayerNorm") == 1
+
+
+@pytest.mark.parametrize("layer_norm", ["all", 1, None])
+def test_layer_norm_rejects_other_values(layer_norm):
+    with pytest.raises(ValueError, match=f"layer_norm must be True, False or 'first', got {layer_norm!r}"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(layer_norm=layer_norm))
 
 
 @pytest.mark.parametrize("per_dimension", [False, True])

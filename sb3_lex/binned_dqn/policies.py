@@ -48,8 +48,9 @@ class BinnedQNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
-    :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (as in
-        DecQN / CQN); it keeps the trunk's features on one scale while the value targets grow
+    :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (True; as in
+        CQN), only the first one (``"first"``; DecQN's trunk, about half the cost), or none (False); it keeps the
+        trunk's features on one scale while the value targets grow
     :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics, whose targets are combined as
         the algorithm's ``critic_target`` says); the greedy action uses their mean
     """
@@ -66,12 +67,14 @@ class BinnedQNetwork(BasePolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         bias: bool = True,
-        layer_norm: bool = False,
+        layer_norm: bool | str = False,
         n_critics: int = 1,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if not (isinstance(layer_norm, bool) or layer_norm == "first"):
+            raise ValueError(f"layer_norm must be True, False or 'first', got {layer_norm!r}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
             raise ValueError(f"n_critics must be an int >= 1, got {n_critics!r}")
         if net_arch is None:
@@ -96,8 +99,11 @@ class BinnedQNetwork(BasePolicy):
         if not self.layer_norm:
             return create_mlp(self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias)
         layers: list[nn.Module] = []
-        for in_dim, out_dim in zip([self.features_dim, *self.net_arch[:-1]], self.net_arch, strict=True):
-            layers += [nn.Linear(in_dim, out_dim, bias=self.bias), nn.LayerNorm(out_dim, bias=self.bias), self.activation_fn()]
+        for index, (in_dim, out_dim) in enumerate(zip([self.features_dim, *self.net_arch[:-1]], self.net_arch, strict=True)):
+            layers.append(nn.Linear(in_dim, out_dim, bias=self.bias))
+            if index == 0 or self.layer_norm is True:
+                layers.append(nn.LayerNorm(out_dim, bias=self.bias))
+            layers.append(self.activation_fn())
         layers.append(nn.Linear(self.net_arch[-1] if self.net_arch else self.features_dim, output_dim, bias=self.bias))
         return layers
 
@@ -164,7 +170,8 @@ class BinnedDQNPolicy(DQNPolicy):
     Takes the arguments of SB3's ``DQNPolicy``, plus:
 
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
-    :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm``
+    :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm`` (True), only the
+        first one (``"first"``), or none (False)
     :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics)
     """
 
@@ -185,7 +192,7 @@ class BinnedDQNPolicy(DQNPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         bias: bool = True,
-        layer_norm: bool = False,
+        layer_norm: bool | str = False,
         n_critics: int = 1,
         **q_net_kwargs: Any,
     ) -> None:

@@ -56,7 +56,7 @@ class LexQNetwork(BinnedQNetwork):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         bias: bool = True,
-        layer_norm: bool = False,
+        layer_norm: bool | str = False,
         n_objectives: int = 1,
         slack: SlackSpec = DEFAULT_SLACK,
         selection: str = "sequential",
