@@ -9,7 +9,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import ConstantSchedule
 
 from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox
-from sb3_lex.binned_dqn.policies import BinnedDQNPolicy
+from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, DuelingHead
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
 
@@ -107,6 +107,31 @@ def test_layer_norm_first_layer_only(tmp_path):
     assert [type(m).__name__ for m in loaded.q_net.q_net] == kinds
     lex = LexDQN("MlpPolicy", "Pendulum-v1", n_objectives=2, policy_kwargs=dict(net_arch=[16, 8], layer_norm="first"))
     assert [type(m).__name__ for m in lex.q_net.q_net].count("LayerNorm") == 1
+
+
+def test_dueling_head(tmp_path):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=5, policy_kwargs=dict(net_arch=[16], dueling=True))
+    head = model.q_net.q_net[-1]
+    assert isinstance(head, DuelingHead) and head.values.out_features == 1 and head.advantages.out_features == 5
+    obs = th.rand(4, 3)
+    features = model.q_net.q_net[:-1](obs)
+    advantages, values = head.advantages(features), head.values(features)
+    # Q(s, b) = V(s) + A(s, b) - mean_b A(s, b)
+    expected = values + advantages - advantages.mean(dim=-1, keepdim=True)
+    th.testing.assert_close(model.q_net(obs), expected.view(4, 1, 5))
+    # the value is shared: the bins' mean is V(s), and the greedy bin is the advantages' argmax
+    th.testing.assert_close(model.q_net(obs).mean(dim=-1), values)
+    assert th.equal(model.q_net.select_bins(model.q_net(obs)), advantages.argmax(dim=-1, keepdim=True))
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip")
+    th.testing.assert_close(loaded.q_net(obs), model.q_net(obs))
+    # one value per critic, and per objective in LexDQN
+    twin = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16], dueling=True, n_critics=2))
+    assert twin.q_net.q_net[-1].values.out_features == 2 and twin.q_net.critic_values(obs).shape == (4, 2, 1, 11)
+    lex = LexDQN("MlpPolicy", "Pendulum-v1", n_objectives=3, n_bins=5, policy_kwargs=dict(net_arch=[16], dueling=True))
+    assert lex.q_net.q_net[-1].values.out_features == 3 and lex.q_net(obs).shape == (4, 3, 1, 5)
+    with pytest.raises(ValueError, match="dueling must be True or False, got 'yes'"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(dueling="yes"))
 
 
 @pytest.mark.parametrize("layer_norm", ["all", 1, None])
@@ -369,7 +394,8 @@ def test_learns_pendulum(one_thread):
     assert mean_return > -400
 
 
-def test_learns_identity_multi_discrete(one_thread):
+@pytest.mark.parametrize("dueling", [False, True])
+def test_learns_identity_multi_discrete(one_thread, dueling):
     """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
     env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)
     model = BinnedDQN(
@@ -381,7 +407,7 @@ def test_learns_identity_multi_discrete(one_thread):
         train_freq=1,
         target_update_interval=250,
         exploration_fraction=0.3,
-        policy_kwargs=dict(net_arch=[64]),
+        policy_kwargs=dict(net_arch=[64], dueling=dueling),
         seed=0,
     )
     untrained, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=5)

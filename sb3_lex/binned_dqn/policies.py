@@ -34,6 +34,31 @@ def action_bins(action_space: spaces.Space) -> np.ndarray:
     raise TypeError(f"Binned Q-networks need a Discrete or MultiDiscrete action space, got {action_space}")
 
 
+class DuelingHead(nn.Module):
+    """
+    BDQ's dueling output layer: one state value per row of bins that share it (per critic, and per objective in a
+    LexQNetwork) plus each bin's advantage, ``Q_d(s, b) = V(s) + A_d(s, b) - mean_b A_d(s, b)``. The value, large
+    when the discount is close to 1, is learned once instead of in every bin; the per-dimension argmax is that of
+    the advantages.
+
+    :param in_features: size of the trunk's last hidden layer
+    :param out_shape: the Q-values' shape per observation, ``(..., D, n_bins)`` (its leading axes get one value
+        each)
+    :param bias: whether the linear layers learn an additive bias
+    """
+
+    def __init__(self, in_features: int, out_shape: tuple[int, ...], bias: bool = True) -> None:
+        super().__init__()
+        self.out_shape = out_shape
+        self.advantages = nn.Linear(in_features, int(np.prod(out_shape)), bias=bias)
+        self.values = nn.Linear(in_features, int(np.prod(out_shape[:-2])), bias=bias)
+
+    def forward(self, features: th.Tensor) -> th.Tensor:
+        advantages = self.advantages(features).view(-1, *self.out_shape)
+        values = self.values(features).view(-1, *self.out_shape[:-2], 1, 1)
+        return (values + advantages - advantages.mean(dim=-1, keepdim=True)).flatten(1)
+
+
 class BinnedQNetwork(BasePolicy):
     """
     Q-network with one row of bin values per action dimension: output shape ``(batch, D, n_bins)``.
@@ -53,6 +78,8 @@ class BinnedQNetwork(BasePolicy):
         trunk's features on one scale while the value targets grow
     :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics, whose targets are combined as
         the algorithm's ``critic_target`` says); the greedy action uses their mean
+    :param dueling: Whether the output layer is BDQ's dueling head (:class:`DuelingHead`: a shared state value plus
+        per-bin advantages) instead of one linear layer
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -69,10 +96,13 @@ class BinnedQNetwork(BasePolicy):
         bias: bool = True,
         layer_norm: bool | str = False,
         n_critics: int = 1,
+        dueling: bool = False,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if not isinstance(dueling, bool):
+            raise ValueError(f"dueling must be True or False, got {dueling!r}")
         if not (isinstance(layer_norm, bool) or layer_norm == "first"):
             raise ValueError(f"layer_norm must be True, False or 'first', got {layer_norm!r}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
@@ -85,9 +115,14 @@ class BinnedQNetwork(BasePolicy):
         self.bias = bias
         self.layer_norm = layer_norm
         self.n_critics = n_critics
+        self.dueling = dueling
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
-        self.q_net = nn.Sequential(*self._make_mlp(n_critics * int(np.prod(self.q_shape))))
+        layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)))
+        if dueling:
+            output = layers.pop()
+            layers.append(DuelingHead(output.in_features, (n_critics, *self.q_shape), bias=self.bias))
+        self.q_net = nn.Sequential(*layers)
         # Pad dimensions with fewer bins with -inf so that argmax never picks a bin that does not exist
         self.invalid_bins: th.Tensor | None
         if np.all(bins == self.n_bins):
@@ -158,6 +193,7 @@ class BinnedQNetwork(BasePolicy):
                 bias=self.bias,
                 layer_norm=self.layer_norm,
                 n_critics=self.n_critics,
+                dueling=self.dueling,
             )
         )
         return data
