@@ -74,8 +74,9 @@ class BinnedQNetwork(BasePolicy):
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
     :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (True; as in
-        CQN), only the first one (``"first"``; DecQN's trunk, about half the cost), or none (False); it keeps the
-        trunk's features on one scale while the value targets grow
+        CQN), only the first one (``"first"``; DecQN's trunk, about half the cost, but it learned worse on Ant:
+        benchmarks/RESULTS.md), or none (False); it keeps the trunk's features on one scale while the value targets
+        grow
     :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics, whose targets are combined as
         the algorithm's ``critic_target`` says); the greedy action uses their mean
     :param dueling: Whether the output layer is BDQ's dueling head (:class:`DuelingHead`: a shared state value plus
