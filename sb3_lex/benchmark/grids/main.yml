@@ -36,7 +36,7 @@ base:
     train_freq: 4
     n_steps: 5
     target_update_interval: 1000
-    exploration_fraction: 0.2
+    exploration_fraction: 0.1
     exploration_final_eps: 0.05
     per_dimension_exploration: true
     policy_kwargs:

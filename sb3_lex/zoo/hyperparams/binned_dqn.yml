@@ -5,8 +5,9 @@
 # RewardComponentsCallback logs them (episode/<COMPONENT>, episode/obj<k>, rollout/ep_<COMPONENT>_mean), and its
 # `scalar_reward` says what the agent maximises ("env": the env's own reward; "sum": the weighted objectives).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R14": 7 bins, observation normalisation, 5-step returns,
-# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.998), on the env's own reward
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R15": 7 bins, observation normalisation, 5-step returns,
+# per-dimension exploration decayed over the first 10% of the steps, LayerNorm, target copy every 1000 steps,
+# gamma 0.998), on the env's own reward
 # (FWD + HLT + CST on Ant-v4), with 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
@@ -29,7 +30,7 @@ Ant-v4: &ant
   train_freq: 4
   n_steps: 5
   target_update_interval: 1000
-  exploration_fraction: 0.2
+  exploration_fraction: 0.1
   exploration_final_eps: 0.05
   per_dimension_exploration: true
   policy_kwargs:

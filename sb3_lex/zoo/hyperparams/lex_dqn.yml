@@ -3,8 +3,9 @@
 # policy_kwargs, ...) is a LexDQN constructor argument. MultiObjectiveReward gives the objectives, highest
 # priority first (info["vector_reward"], reward_space); MultiDiscreteToBox bins the Box actions (inside it).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R14": 7 bins, observation normalisation, 5-step returns,
-# per-dimension exploration, LayerNorm, target copy every 1000 steps, gamma 0.998), LexDQN's default rules
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R15": 7 bins, observation normalisation, 5-step returns,
+# per-dimension exploration decayed over the first 10% of the steps, LayerNorm, target copy every 1000 steps,
+# gamma 0.998), LexDQN's default rules
 # (joint update, sequential selection), 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
@@ -26,7 +27,7 @@ Ant-v4: &ant
   train_freq: 4
   n_steps: 5
   target_update_interval: 1000
-  exploration_fraction: 0.2
+  exploration_fraction: 0.1
   exploration_final_eps: 0.05
   per_dimension_exploration: true
   slack: 0.01
