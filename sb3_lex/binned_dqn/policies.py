@@ -210,6 +210,7 @@ class BinnedDQNPolicy(DQNPolicy):
     :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm`` (True), only the
         first one (``"first"``), or none (False)
     :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics)
+    :param q_net_kwargs: further arguments of the Q-network, e.g. ``dueling=True`` (see :class:`BinnedQNetwork`)
     """
 
     q_net: BinnedQNetwork  # type: ignore[assignment]
