@@ -111,9 +111,26 @@ ANT_SLACKS: dict[str, dict[str, Any]] = {
 }
 
 
+# The starting values of the Ant study, under which RESULTS.md measured the preferred sets (there
+# "sb3_lex.demo.ANT_HYPERPARAMS", from the package's former demo module); the tuned recipe is in zoo_hyperparams/
+ANT_HYPERPARAMS: dict[str, Any] = dict(
+    n_bins=5,
+    learning_rate=3e-4,
+    buffer_size=200_000,
+    learning_starts=5_000,
+    batch_size=128,
+    gamma=0.99,
+    train_freq=4,
+    target_update_interval=2_000,
+    exploration_fraction=0.2,
+    exploration_final_eps=0.05,
+    policy_kwargs=dict(net_arch=[512, 128]),
+)
+
+
 def ant_preferred_sets(timesteps: int, seed: int) -> None:
     """
-    Train LexDQN with its defaults on Ant-v4 ``[5FWD,HLT,CST]`` (``sb3_lex.demo.ANT_HYPERPARAMS``) for
+    Train LexDQN with its defaults on Ant-v4 ``[5FWD,HLT,CST]`` (:data:`ANT_HYPERPARAMS`) for
     ``timesteps`` steps, then measure objective 1's and 2's mean preferred sets (bins per dimension) under each
     of :data:`ANT_SLACKS`, on the same network and the same observations (the last 5000 of the replay buffer),
     the TD-error slack with the running RMS TD errors of the training (tracked for the measurement if the
@@ -124,7 +141,6 @@ def ant_preferred_sets(timesteps: int, seed: int) -> None:
     import gymnasium as gym
 
     from sb3_lex import MultiObjectiveReward
-    from sb3_lex.demo import ANT_HYPERPARAMS
     from sb3_lex.lex_dqn.policies import LexQNetwork
 
     th.set_num_threads(1)
