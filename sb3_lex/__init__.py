@@ -1,11 +1,10 @@
 """Binned and lexicographic multi-objective DQN for Stable-Baselines3."""
 
+from sb3_lex.algos import ALGOS
 from sb3_lex.binned_dqn import BinnedDQN
-from sb3_lex.common.callbacks import (
-    LexEvalCallback,
+from sb3_lex.common.callbacks import RewardComponentsCallback, RunRecordCallback
+from sb3_lex.common.checkpoints import (
     ResumableCheckpointCallback,
-    RewardComponentsCallback,
-    RunRecordCallback,
     latest_checkpoint,
     load_checkpoint,
     resume,
@@ -20,13 +19,21 @@ from sb3_lex.common.rewards import (
     parse_objectives,
     register_reward_component,
 )
-from sb3_lex.common.wrappers import InactivityTermination, MultiDiscreteToBox, RewardCeiling, StepCap
+from sb3_lex.common.wrappers import MultiDiscreteToBox
+from sb3_lex.evaluation import (
+    InactivityTermination,
+    LexEvalCallback,
+    RewardCeiling,
+    StepCap,
+    make_test_env,
+    run_test_phase,
+)
 from sb3_lex.lex_dqn import LexDQN
-from sb3_lex.test_phase import make_test_env, run_test_phase
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ALGOS",
     "REWARD_COMPONENTS",
     "BinnedDQN",
     "InactivityTermination",

@@ -18,7 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "enjoy": ("sb3_lex.zoo.commands:enjoy_main", "replay a trained agent (rl_zoo3's enjoy)"),
     "record-video": ("sb3_lex.zoo.commands:record_video_main", "write an MP4 of a trained agent (rl_zoo3's record_video)"),
     "grid": ("sb3_lex.zoo.grid:main", "list the points of a benchmark grid and their train commands"),
-    "test-phase": ("sb3_lex.test_phase:main", "run the test phase of a trained agent (greedy episodes, cut-offs)"),
+    "test-phase": ("sb3_lex.evaluation.test_phase:main", "run the test phase of a trained agent (greedy episodes, cut-offs)"),
     "report": ("sb3_lex.analysis.cli:main", "the report: tables and figures from runs' TensorBoard logs"),
     "benchmark": ("sb3_lex.benchmark.cli:main", "train a grid x seeds (local pool or Ray), resumable, then the report"),
 }

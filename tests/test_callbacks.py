@@ -10,16 +10,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from tbparse import SummaryReader
 
 from sb3_lex import BinnedDQN, LexDQN, MultiObjectiveReward
-from sb3_lex.common.callbacks import (
-    LexEvalCallback,
-    ResumableCheckpointCallback,
-    RewardComponentsCallback,
-    RunRecordCallback,
-    latest_checkpoint,
-)
+from sb3_lex.common.callbacks import RewardComponentsCallback, RunRecordCallback
+from sb3_lex.common.checkpoints import ResumableCheckpointCallback, latest_checkpoint
 from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv
 from sb3_lex.common.naming import make_run_record
-from sb3_lex.test_phase import make_test_env
+from sb3_lex.evaluation import LexEvalCallback, make_test_env
 
 SPEC = "[2R0,R1]"  # objective 1 is twice component R0: the objective and the component sums differ
 

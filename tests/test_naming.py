@@ -3,11 +3,15 @@ import re
 
 import pytest
 
+from sb3_lex import BinnedDQN, LexDQN
+from sb3_lex.common import naming
 from sb3_lex.common.naming import (
+    constructor_defaults,
     folder_name,
     make_run_record,
     model_tags,
     read_run_record,
+    register_label_defaults,
     run_label,
     write_run_record,
 )
@@ -35,6 +39,26 @@ def test_the_label_is_a_pure_function_of_the_hyperparameters():
     defaults = {"slack": 0.01, "batch_size": 32}
     assert run_label("lex_dqn", "Ant-v4", {}, "[FWD]") == run_label("lex_dqn", "Ant-v4", defaults, "[FWD]")
     assert run_label("lex_dqn", "Ant-v4", LEX, "[FWD]") == run_label("lex_dqn", "Ant-v4", {**LEX, "learning_rate": 1}, "[FWD]")
+
+
+
+def test_the_label_reads_the_defaults_the_algorithms_hand_over(monkeypatch):
+    # sb3_lex.algos hands BinnedDQN and LexDQN over; LexDQN's defaults include BinnedDQN's, which its **kwargs reach
+    assert naming._LABEL_CLASSES["binned_dqn"] is BinnedDQN and naming._LABEL_CLASSES["lex_dqn"] is LexDQN
+    defaults = constructor_defaults(LexDQN)
+    assert defaults["slack"] == 0.01 and defaults["batch_size"] == 32 and defaults["target_update_interval"] == 10000
+    assert defaults["lex_update"] == "joint" and constructor_defaults(BinnedDQN)["n_bins"] is None
+
+    class Agent:
+        def __init__(self, policy, env, n_bins: int = 9, batch_size: int = 256) -> None: ...
+
+    monkeypatch.setattr(naming, "_LABEL_CLASSES", dict(naming._LABEL_CLASSES))
+    assert run_label("my_agent", "Ant-v4", {}) == "Ant-v4 [MY_AGENT] | [ENV] [64,32]"
+    register_label_defaults("my_agent", Agent)
+    assert run_label("my_agent", "Ant-v4", {}) == "Ant-v4 [MY_AGENT] [9S] | [ENV] [64,256]"
+    assert run_label("my_agent", "Ant-v4", {"n_bins": 3}) == "Ant-v4 [MY_AGENT] [3S] | [ENV] [64,256]"
+    with pytest.raises(ValueError, match="algo_class must be a class"):
+        register_label_defaults("my_agent", Agent(None, None))
 
 
 @pytest.mark.parametrize(

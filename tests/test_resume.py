@@ -14,8 +14,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from tbparse import SummaryReader
 
 from sb3_lex import LexDQN, MultiObjectiveReward
-from sb3_lex.common.callbacks import (
-    LexEvalCallback,
+from sb3_lex.common.checkpoints import (
     ResumableCheckpointCallback,
     latest_checkpoint,
     load_checkpoint,
@@ -23,7 +22,7 @@ from sb3_lex.common.callbacks import (
     resume_learning,
 )
 from sb3_lex.common.envs import LexChoiceEnv
-from sb3_lex.test_phase import make_test_env
+from sb3_lex.evaluation import LexEvalCallback, make_test_env
 
 TOTAL = 800
 SETTINGS = dict(seed=0, learning_starts=100, train_freq=4, buffer_size=5000, exploration_fraction=1.0,
@@ -35,7 +34,7 @@ TRAINING = textwrap.dedent(
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
     from sb3_lex import LexDQN
-    from sb3_lex.common.callbacks import ResumableCheckpointCallback
+    from sb3_lex.common.checkpoints import ResumableCheckpointCallback
     from sb3_lex.common.envs import LexChoiceEnv
 
     th.set_num_threads(1)

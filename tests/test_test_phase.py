@@ -8,11 +8,11 @@ import pytest
 from gymnasium import spaces
 from tbparse import SummaryReader
 
-import sb3_lex.test_phase as test_phase_module
+import sb3_lex.evaluation.test_phase as test_phase_module
 from sb3_lex import BinnedDQN, LexDQN, MultiObjectiveReward
 from sb3_lex.common.envs import LexChoiceEnv
 from sb3_lex.common.naming import make_run_record, write_run_record
-from sb3_lex.common.wrappers import (
+from sb3_lex.evaluation.cutoffs import (
     InactivityTermination,
     RewardCeiling,
     StepCap,
@@ -186,3 +186,21 @@ def test_run_test_phase_on_an_ant_run_and_its_command(tmp_path, capsys):
     with pytest.raises(SystemExit):
         test_phase_module.main([str(run_folder), "--episodes", "0"])
     assert "--episodes must be >= 1, got 0" in capsys.readouterr().err
+
+
+def test_the_old_module_path_runs_the_same_test_phase(tmp_path):
+    import subprocess
+    import sys
+
+    import sb3_lex.evaluation
+    import sb3_lex.test_phase
+
+    assert sb3_lex.test_phase.run_test_phase is sb3_lex.evaluation.run_test_phase
+    assert sb3_lex.test_phase.main is test_phase_module.main
+    run_folder = tmp_path / "run"
+    BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=3, seed=0, policy_kwargs=dict(net_arch=[8])).save(run_folder / "best_model")
+    write_run_record(run_folder, make_run_record("binned_dqn", "Pendulum-v1", {"n_bins": 3}, seed=0))
+    command = [sys.executable, "-m", "sb3_lex.test_phase", str(run_folder), "--episodes", "2", "--max-episode-steps", "4"]
+    completed = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    assert "2 episodes" in completed.stdout and (run_folder / "test_phase" / "episodes.csv").is_file()

@@ -4,12 +4,13 @@ with three differences that make a run resumable in place:
 
 - the run folder is fixed (``--run-folder``) instead of rl_zoo3's ``<log folder>/<algo>/<env>_<n>``, so that a
   resumed attempt continues the same folder, TensorBoard curve included;
-- the checkpoints (:class:`~sb3_lex.common.callbacks.ResumableCheckpointCallback`: atomic, the newest replay
+- the checkpoints (:class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`: atomic, the newest replay
   buffer kept) always carry the replay buffer, and one is written when the process is stopped (SIGINT, SIGTERM, or
   the death of the benchmark that started it), so that a stop loses nothing and a SIGKILL at most one interval;
 - a continued run keeps its episode budget (``StopTrainingOnMaxEpisodes`` counts the episodes already done).
 
-After training it writes ``benchmark/trained.json`` and runs the test phase (:func:`sb3_lex.test_phase.run_test_phase`).
+After training it writes ``benchmark/trained.json`` and runs the test phase
+(:func:`sb3_lex.evaluation.test_phase.run_test_phase`).
 
     python -m sb3_lex.benchmark.worker --run-folder runs/NAME --test-episodes 200 -- train --algo lex_dqn ...
 """
@@ -92,7 +93,7 @@ def benchmark_manager(run_folder: Path) -> type:
     """
     from stable_baselines3.common.callbacks import CheckpointCallback
 
-    from sb3_lex.common.callbacks import ResumableCheckpointCallback
+    from sb3_lex.common.checkpoints import ResumableCheckpointCallback
     from sb3_lex.zoo.experiment import LexExperimentManager
 
     class BenchmarkExperimentManager(LexExperimentManager):
@@ -188,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
                 return INTERRUPTED
             trained_path.write_text(json.dumps({"seconds": time.time() - start, "finished": time.time()}) + "\n")
         if args.test_episodes > 0:
-            from sb3_lex.test_phase import run_test_phase
+            from sb3_lex.evaluation.test_phase import run_test_phase
 
             summary = run_test_phase(run_folder, n_episodes=args.test_episodes, patience=args.test_patience)
             print(f"Test phase: {summary.get('n_episodes')} episodes, return {summary.get('mean_reward')}")

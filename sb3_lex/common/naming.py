@@ -35,12 +35,14 @@ from sb3_lex.common.rewards import ObjectivesSpec, format_objectives, parse_obje
 
 __all__ = [
     "RUN_RECORD_FILE",
+    "constructor_defaults",
     "flat_hparams",
     "folder_name",
     "json_safe",
     "make_run_record",
     "model_tags",
     "read_run_record",
+    "register_label_defaults",
     "reward_tags",
     "run_label",
     "size_tag",
@@ -55,17 +57,45 @@ MAX_FOLDER_NAME = 150
 _ALGO_NAME = re.compile(r"[a-z][a-z0-9_]*")
 
 
-def _defaults(algo: str) -> dict[str, Any]:
-    """The constructor defaults of the package's algorithms, so that a left-out argument labels as its default."""
-    from sb3_lex.binned_dqn import BinnedDQN
-    from sb3_lex.lex_dqn import LexDQN
+#: algorithm name -> the class whose constructor defaults a label reads, handed over by the algorithms
+#: (:mod:`sb3_lex.algos` registers BinnedDQN and LexDQN), so that this module imports none of them
+_LABEL_CLASSES: dict[str, type] = {}
 
-    classes = {"binned_dqn": [BinnedDQN], "lex_dqn": [BinnedDQN, LexDQN]}.get(algo, [])
+
+def register_label_defaults(algo: str, algo_class: type) -> None:
+    """
+    Make a left-out constructor argument of ``algo`` label as ``algo_class``'s default (see :func:`run_label`).
+
+    :param algo: the algorithm's name (``"lex_dqn"``)
+    :param algo_class: its class; the defaults are those of its ``__init__`` and of its base classes' (a subclass's
+        own default wins)
+    """
+    _check_algo(algo)
+    if not inspect.isclass(algo_class):
+        raise ValueError(f"algo_class must be a class, got {algo_class!r}")
+    _LABEL_CLASSES[algo] = algo_class
+
+
+def constructor_defaults(algo_class: type) -> dict[str, Any]:
+    """
+    :param algo_class: a class
+    :return: the default of every constructor argument that has one, over the class and its bases (LexDQN: its own
+        and BinnedDQN's, whose ``__init__`` its ``**kwargs`` passes on to)
+    """
+    defaults: dict[str, Any] = {}
+    for cls in reversed(algo_class.__mro__):
+        if "__init__" in vars(cls) and cls is not object:
+            for name, parameter in inspect.signature(cls.__init__).parameters.items():
+                if parameter.default is not inspect.Parameter.empty:
+                    defaults[name] = parameter.default
+    return defaults
+
+
+def _defaults(algo: str) -> dict[str, Any]:
+    """The constructor defaults of a registered algorithm, so that a left-out argument labels as its default."""
     defaults: dict[str, Any] = {"batch_size": 32, "policy_kwargs": None}
-    for cls in classes:
-        for name, parameter in inspect.signature(cls.__init__).parameters.items():
-            if parameter.default is not inspect.Parameter.empty:
-                defaults[name] = parameter.default
+    if algo in _LABEL_CLASSES:
+        defaults.update(constructor_defaults(_LABEL_CLASSES[algo]))
     return defaults
 
 

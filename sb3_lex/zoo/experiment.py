@@ -30,9 +30,11 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_lex.common.callbacks import LexEvalCallback, ResumableCheckpointCallback, RunRecordCallback, resume_learning
+from sb3_lex.common.callbacks import RunRecordCallback
+from sb3_lex.common.checkpoints import ResumableCheckpointCallback, resume_learning
 from sb3_lex.common.naming import make_run_record, write_run_record
 from sb3_lex.common.vec_normalize import FastVecNormalize
+from sb3_lex.evaluation.callbacks import LexEvalCallback
 from sb3_lex.zoo.hyperparams_files import HyperparameterError
 from sb3_lex.zoo.samplers import N_BINS_APPLIES
 
@@ -299,9 +301,9 @@ class LexExperimentManager(ExperimentManager):
 
     def create_callbacks(self) -> None:
         """
-        rl_zoo3's callbacks, built from the package's: :class:`~sb3_lex.common.callbacks.ResumableCheckpointCallback`
+        rl_zoo3's callbacks, built from the package's: :class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`
         (``--save-freq``; atomic files, with the VecNormalize statistics and, with ``--save-replay-buffer``, the
-        replay buffer, so that ``-i`` continues from a checkpoint) and :class:`~sb3_lex.common.callbacks.LexEvalCallback`
+        replay buffer, so that ``-i`` continues from a checkpoint) and :class:`~sb3_lex.evaluation.callbacks.LexEvalCallback`
         (``--eval-freq``; also the components, objectives and best model by the first objective for LexDQN).
         """
         if self.show_progress:

@@ -6,14 +6,11 @@ extended in place, as sbx does, and the package's small envs are registered with
 
 from rl_zoo3 import hyperparams_opt
 from rl_zoo3.utils import ALGOS
-from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_lex.binned_dqn import BinnedDQN
-from sb3_lex.lex_dqn import LexDQN
+from sb3_lex.algos import ALGOS as SB3_LEX_ALGOS
 from sb3_lex.zoo import register_envs, samplers
 
-#: the package's algorithms, by their rl_zoo3 name
-SB3_LEX_ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN}
+__all__ = ["SB3_LEX_ALGOS", "register"]
 
 
 def register() -> None:

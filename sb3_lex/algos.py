@@ -1,0 +1,19 @@
+"""
+The package's algorithms by name (rl_zoo3's names), the one map that the zoo commands, the test phase and the run
+label read. Importing it hands each class to :func:`sb3_lex.common.naming.register_label_defaults`, so that a label
+counts a left-out constructor argument as the algorithm's default while ``sb3_lex.common`` imports no algorithm.
+"""
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_lex.binned_dqn import BinnedDQN
+from sb3_lex.common.naming import register_label_defaults
+from sb3_lex.lex_dqn import LexDQN
+
+__all__ = ["ALGOS"]
+
+#: algorithm name -> class
+ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN}
+
+for _name, _algo_class in ALGOS.items():
+    register_label_defaults(_name, _algo_class)

@@ -1,0 +1,178 @@
+"""
+:class:`LexEvalCallback`: SB3's ``EvalCallback`` that also logs the components, objectives and inactive
+terminations of its greedy episodes and keeps the best model by a chosen metric.
+"""
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+from sb3_lex.common.callbacks import EpisodeTotals
+from sb3_lex.evaluation.cutoffs import INACTIVE_TERMINATION, InactivityTermination
+
+__all__ = ["BEST_MODEL_RECORD", "LexEvalCallback"]
+
+#: the file beside ``best_model.zip`` that says by which metric it is best, its value and its step
+BEST_MODEL_RECORD = "best_model.json"
+
+
+class LexEvalCallback(EvalCallback):
+    """
+    SB3's ``EvalCallback`` (greedy episodes every ``eval_freq`` calls, ``eval/mean_reward``, ``eval/mean_ep_length``,
+    ``evaluations.npz``) that also logs, over the same episodes:
+
+    - ``eval/mean_<COMPONENT>`` and ``eval/mean_obj<k>``: the mean episode sums of each component and objective;
+    - ``eval/inactive_terminations``: the share of episodes cut by
+      :class:`~sb3_lex.evaluation.cutoffs.InactivityTermination` (logged when ``eval_env`` has that wrapper);
+
+    and keeps ``best_model.zip`` by ``best_metric``, with ``best_model.json`` beside it (metric, value, step).
+    Build the evaluation env with the test-phase cut-offs inside ``Monitor`` (see
+    :func:`sb3_lex.evaluation.test_phase.make_test_env`), else SB3 does not count the episodes they cut.
+    A resumed run (``model.num_timesteps > 0`` when learning starts) keeps its earlier evaluations in
+    ``evaluations.npz`` and the best value of ``best_model.json``.
+
+    :param eval_env: the evaluation env
+    :param best_metric: ``"reward"`` (the mean return), ``"length"``, ``"obj<k>"`` (the mean sum of objective k)
+        or a component's name (``"FWD"``); None: ``"obj1"`` for a model with several objectives (LexDQN), else
+        ``"reward"``
+    :param callback_on_new_best: called when the best metric improves
+    :param callback_after_eval: called after every evaluation
+    :param n_eval_episodes: episodes per evaluation
+    :param eval_freq: evaluate every ``eval_freq`` calls (env steps of a single env)
+    :param log_path: folder of ``evaluations.npz``
+    :param best_model_save_path: folder of ``best_model.zip`` and ``best_model.json``
+    :param deterministic: greedy actions
+    :param render: render the episodes
+    :param verbose: verbosity level
+    :param warn: warn when ``eval_env`` has no Monitor
+    """
+
+    def __init__(
+        self,
+        eval_env: Any,
+        best_metric: str | None = None,
+        callback_on_new_best: BaseCallback | None = None,
+        callback_after_eval: BaseCallback | None = None,
+        n_eval_episodes: int = 5,
+        eval_freq: int = 10000,
+        log_path: str | None = None,
+        best_model_save_path: str | None = None,
+        deterministic: bool = True,
+        render: bool = False,
+        verbose: int = 1,
+        warn: bool = True,
+    ) -> None:
+        if best_metric is not None and not isinstance(best_metric, str):
+            raise ValueError(f"best_metric must be 'reward', 'length', 'obj<k>' or a component's name, got {best_metric!r}")
+        # The parent's best model follows the mean return: this class keeps its own, by best_metric
+        super().__init__(
+            eval_env,
+            callback_on_new_best=None,
+            callback_after_eval=callback_after_eval,
+            n_eval_episodes=n_eval_episodes,
+            eval_freq=eval_freq,
+            log_path=log_path,
+            best_model_save_path=None,
+            deterministic=deterministic,
+            render=render,
+            verbose=verbose,
+            warn=warn,
+        )
+        self.best_metric = best_metric
+        self.lex_best_model_save_path = best_model_save_path
+        self.callback_on_new_best_metric = callback_on_new_best
+        if callback_on_new_best is not None:
+            callback_on_new_best.parent = self
+        self.best_metric_value = -np.inf
+        self.last_metric_value = -np.inf
+        #: the values of each episode of the last evaluation (see :class:`EpisodeTotals`), with ``"cutoff"`` flags
+        self.last_episodes: list[dict[str, float]] = []
+        self._totals: list[EpisodeTotals] = []
+        self._counts_inactivity = bool(np.any(self.eval_env.env_is_wrapped(InactivityTermination)))
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        if self.best_metric is None:
+            self.best_metric = "obj1" if (getattr(self.model, "n_objectives", None) or 0) >= 1 else "reward"
+        if self.lex_best_model_save_path is not None:
+            os.makedirs(self.lex_best_model_save_path, exist_ok=True)
+        if self.callback_on_new_best_metric is not None:
+            self.callback_on_new_best_metric.init_callback(self.model)
+        if self.model.num_timesteps > 0:
+            self._continue_earlier_evaluations()
+
+    def _continue_earlier_evaluations(self) -> None:
+        """A resumed run: keep the evaluations made before its checkpoint, and the best value so far."""
+        if self.log_path is not None and os.path.isfile(f"{self.log_path}.npz"):
+            with np.load(f"{self.log_path}.npz") as earlier:
+                keep = earlier["timesteps"] <= self.model.num_timesteps
+                self.evaluations_timesteps = earlier["timesteps"][keep].tolist()
+                self.evaluations_results = earlier["results"][keep].tolist()
+                self.evaluations_length = earlier["ep_lengths"][keep].tolist()
+        if self.lex_best_model_save_path is not None:
+            record_path = Path(self.lex_best_model_save_path) / BEST_MODEL_RECORD
+            if record_path.is_file():
+                record = json.loads(record_path.read_text())
+                if record.get("metric") == self.best_metric:
+                    self.best_metric_value = float(record["value"])
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        """Called by ``evaluate_policy`` for every env at every step: sum the episodes it counts."""
+        super()._log_success_callback(locals_, globals_)
+        env_index, info = locals_["i"], locals_["info"]
+        while len(self._totals) <= env_index:
+            self._totals.append(EpisodeTotals())
+        self._totals[env_index].add(float(locals_["reward"]), info)
+        if not locals_["done"]:
+            return
+        values = self._totals[env_index].values()
+        self._totals[env_index] = EpisodeTotals()
+        if locals_.get("is_monitor_wrapped", False) and "episode" not in info:
+            return  # not the episode's real end: evaluate_policy does not count it
+        values["inactive"] = float(bool(info.get(INACTIVE_TERMINATION, False)))
+        self.last_episodes.append(values)
+        # the logger keeps the last value recorded before the parent's dump: the mean over every episode so far
+        for name in values:
+            if name not in ("reward", "length", "inactive"):
+                self.logger.record(f"eval/mean_{name}", float(np.mean([episode[name] for episode in self.last_episodes])))
+        if self._counts_inactivity:
+            self.logger.record("eval/inactive_terminations", float(np.mean([e["inactive"] for e in self.last_episodes])))
+
+    def _metric_value(self) -> float:
+        if self.best_metric == "reward":
+            return self.last_mean_reward
+        key = self.best_metric
+        available = sorted(set().union(*self.last_episodes) - {"inactive"}) if self.last_episodes else []
+        if key not in available:
+            raise ValueError(f"best_metric={key!r} is not a quantity of these evaluation episodes; available: {available}")
+        return float(np.mean([episode[key] for episode in self.last_episodes]))
+
+    def _on_step(self) -> bool:
+        evaluates = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        if evaluates:
+            self.last_episodes, self._totals = [], []
+        continue_training = super()._on_step()
+        if not evaluates:
+            return continue_training
+        self.last_metric_value = self._metric_value()
+        if self.last_metric_value > self.best_metric_value:
+            if self.verbose >= 1:
+                print(f"New best {self.best_metric}: {self.last_metric_value:.3f}")
+            self.best_metric_value = self.last_metric_value
+            if self.lex_best_model_save_path is not None:
+                self.model.save(os.path.join(self.lex_best_model_save_path, "best_model"))
+                record = {"metric": self.best_metric, "value": self.best_metric_value, "num_timesteps": self.num_timesteps}
+                _write_text_atomically(Path(self.lex_best_model_save_path) / BEST_MODEL_RECORD, json.dumps(record) + "\n")
+            if self.callback_on_new_best_metric is not None:
+                continue_training = self.callback_on_new_best_metric.on_step() and continue_training
+        return continue_training
+
+
+def _write_text_atomically(path: Path, text: str) -> None:
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
