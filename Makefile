@@ -1,7 +1,7 @@
 # The two commands of the README. Both install what they need first (tested versions in constraints.txt).
 PIP_INSTALL = python -m pip install -q -c constraints.txt
 
-.PHONY: main test lint benchmarks
+.PHONY: main test check-install benchmarks
 
 # Set up and run the main job: a short real benchmark on Ant-v4 with the Ant recipe (zoo_hyperparams/, see
 # benchmarks/RESULTS.md): BinnedDQN on 5FWD+HLT+CST against LexDQN on [5FWD,HLT,CST] and [HLT,5FWD,CST], 2 seeds,
@@ -16,6 +16,19 @@ test:
 	$(PIP_INSTALL) -e ".[tests]"
 	ruff check .
 	python -m pytest -q --durations=10
+
+# The main job's install path as a new user meets it: a fresh virtual environment with the main job's install
+# alone (no extras), the CLI, the package's imports, and the smoke grid through sb3-lex benchmark with its report
+# (a few minutes; pip's cache is reused). CI runs it after the tests.
+CHECK_VENV ?= $(or $(TMPDIR),/tmp)/sb3_lex_check_install
+check-install:
+	rm -rf $(CHECK_VENV)
+	python -m venv $(CHECK_VENV)
+	$(CHECK_VENV)/bin/python -m pip install -q -c constraints.txt -e .
+	$(CHECK_VENV)/bin/sb3-lex --help > /dev/null
+	$(CHECK_VENV)/bin/python -c "import sb3_lex.analysis, sb3_lex.benchmark, sb3_lex.zoo"
+	$(CHECK_VENV)/bin/sb3-lex benchmark smoke --seeds 0 -o $(CHECK_VENV)/runs/smoke
+	test -f $(CHECK_VENV)/runs/smoke/report/report.html
 
 benchmarks:
 	$(PIP_INSTALL) -e .

@@ -257,3 +257,15 @@ def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
     # The action bins are part of the recipe too
     bins = [wrapper for wrapper in base["env_wrapper"] + entry["env_wrapper"] if "sb3_lex.MultiDiscreteToBox" in wrapper]
     assert len(bins) == 2 and bins[0] == bins[1]
+
+
+def test_a_failed_report_says_how_to_write_it_again(tmp_path: Path) -> None:
+    from sb3_lex.benchmark import write_report, write_summary
+
+    run = tmp_path / "scalar__s0"
+    run.mkdir()
+    result = write_report([run], tmp_path, ["--no-such-option"])
+    assert result["status"] == "failed" and "exited with 2" in result["error"]
+    assert result["retry"] == f"sb3-lex report {run} -o {tmp_path / 'report'} --no-such-option"
+    write_summary([], tmp_path, {"report": result})
+    assert f"write their report with: `{result['retry']}`" in (tmp_path / "summary.md").read_text()

@@ -111,11 +111,10 @@ class RayExecutor:
             os.environ[LOCAL_ONLY_ENV_VAR] = "0"
         try:
             import ray
+            import ray._private.ray_constants as ray_constants
         except ImportError:
             raise BenchmarkError('--executor ray needs Ray: pip install "sb3_lex[ray]"') from None
         if address is None:
-            import ray._private.ray_constants as ray_constants
-
             ray_constants.ENABLE_RAY_CLUSTER = False  # in case Ray was imported before the variable was set
         self.ray = ray
         self.address, self.cpus_per_run, self.workers = address, cpus_per_run, workers

@@ -23,6 +23,7 @@ from sb3_lex.benchmark.state import DONE, FAILED, PENDING, RUNNING, RunFolder, w
 #: what the benchmark writes at the top of its output folder
 GRID_COPY, SUMMARY_JSON, SUMMARY_MD = "grid.yml", "summary.json", "summary.md"
 REPORT_FOLDER, REPORT_LOG = "report", "report.log"
+REPORT_RETRY_TEXT = "The runs are kept; write their report with"
 
 
 def _duration(seconds: float | None) -> str:
@@ -202,6 +203,8 @@ def write_summary(runs: Sequence[BenchmarkRun], output: Path, extra: dict[str, A
     report = extra.get("report") or {}
     if report:
         lines += ["", f"Report: {report.get('status')} - {report.get('path') or report.get('error')}"]
+        if report.get("retry"):
+            lines += ["", f"{REPORT_RETRY_TEXT}: `{report['retry']}`"]
     (output / SUMMARY_MD).write_text("\n".join(lines) + "\n")
     return summary
 
@@ -219,14 +222,17 @@ def write_report(folders: Sequence[Path], output: Path, report_args: Sequence[st
     if not folders:
         return {"status": "skipped", "error": "no finished run"}
     target = output / REPORT_FOLDER
-    command = [sys.executable, "-m", "sb3_lex", "report", *map(str, folders), "-o", str(target), *report_args]
+    arguments = ["report", *map(str, folders), "-o", str(target), *report_args]
+    command = [sys.executable, "-m", "sb3_lex", *arguments]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     with open(output / REPORT_LOG, "w") as log:
         log.write(shlex.join(command) + "\n")
         log.flush()
         code = subprocess.call(command, stdout=log, stderr=subprocess.STDOUT, env=env)
     if code != 0:
-        return {"status": "failed", "error": f"sb3-lex report exited with {code}; see {output / REPORT_LOG}"}
+        # The runs are finished and kept: say how to write their report once the cause is fixed
+        return {"status": "failed", "error": f"sb3-lex report exited with {code}; see {output / REPORT_LOG}",
+                "retry": shlex.join(["sb3-lex", *arguments])}  # fmt: skip
     return {"status": "written", "path": str(target)}
 
 
@@ -302,6 +308,8 @@ def run_benchmark(
         print(f"Report: {report_result['path']}", file=stream)
     elif report and not interrupted:
         print(f"Report not written: {report_result.get('error')}", file=stream)
+        if report_result.get("retry"):
+            print(f"{REPORT_RETRY_TEXT}: {report_result['retry']}", file=stream)
     if interrupted:
         print("Stopped: run the same command again to resume (finished runs are skipped).", file=stream)
         return 130
