@@ -441,3 +441,15 @@ def test_numpy_fallback_gives_rliable_numbers(monkeypatch):
     monkeypatch.setattr(aggregate, "_rliable_metrics", None)
     assert estimates() == pytest.approx(with_rliable)
     assert with_rliable[0] == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))  # IQM: the middle four of eight
+
+
+def test_the_html_page_renders_plain_data():
+    from sb3_lex.analysis.html import GroupCard, Page, ProblemRow, RunRow, render_html
+
+    card = GroupCard("lex <1>", "lexicographic", {"algo": "lex_dqn"}, "[HLT,FWD]", [RunRow("r1", 0, "run.json", ("gap",))],
+                     end_step=100, rank_scores="IQM 1 [0, 2], mean 1")  # fmt: skip
+    page = Page("2 runs", [ProblemRow("skipped", "no params", "a/b", "left out")], [card], rank_metric="test_phase/FWD")
+    text = render_html(page)
+    assert "lex &lt;1&gt;" in text and "<h3>Reward [HLT,FWD]</h3>" in text and "1 skipped" in text
+    assert "<p>test_phase/FWD: IQM 1 [0, 2], mean 1</p>" in text and "common end step: 100" in text
+    assert "No comparison" in text and '<td class="warn">gap</td>' in text and "<p>No figures.</p>" in text

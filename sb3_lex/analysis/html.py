@@ -1,21 +1,108 @@
-"""One self-contained HTML page: figures inline (base64), tables, groups under their reward tags, the problems."""
+"""
+One self-contained HTML page: figures inline (base64), tables, groups under their reward tags, the problems.
+
+The renderer takes plain data, a :class:`Page` that :mod:`sb3_lex.analysis.report` fills (text, numbers, pandas
+frames, figure files), so that it knows nothing of the report's analysis.
+"""
 
 from __future__ import annotations
 
 import base64
-import datetime
 import html
 import re
 from collections import defaultdict
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
-from sb3_lex.analysis.aggregate import STATS_BACKEND, lower_is_better
+from sb3_lex.analysis.aggregate import lower_is_better
 from sb3_lex.analysis.plot import slug
-from sb3_lex.analysis.report import Report, interval_text, ranked_rows
 
-__all__ = ["render_html"]
+__all__ = ["GroupCard", "Page", "ProblemRow", "RunRow", "render_html"]
+
+
+@dataclass(frozen=True)
+class ProblemRow:
+    """One problem of the input: ``severity`` (``skipped``, ``trimmed``, ``note``), ``kind``, ``path``, ``message``."""
+
+    severity: str
+    kind: str
+    path: str
+    message: str
+
+
+@dataclass(frozen=True)
+class RunRow:
+    """
+    One run of a group card.
+
+    :param name: the run's name
+    :param seed: its seed (None: unknown)
+    :param source: where its tags came from
+    :param problems: the kinds of its problems
+    """
+
+    name: str
+    seed: int | None
+    source: str
+    problems: tuple[str, ...] = ()
+
+
+@dataclass
+class GroupCard:
+    """
+    One group, as its card shows it.
+
+    :param name: the group's name
+    :param kind: ``lexicographic``, ``scalar`` or ``mixed``
+    :param tags: the tags its runs share (name -> value)
+    :param reward: the heading it is listed under (its objectives spec)
+    :param runs: its runs
+    :param end_step: the step its curves and final scores stop at
+    :param rank_scores: its scores by the rank metric, as text (None: not ranked)
+    :param paths_figure: the figure of its test episodes' xy paths, None when there is none
+    """
+
+    name: str
+    kind: str
+    tags: dict[str, Any]
+    reward: str
+    runs: list[RunRow]
+    end_step: int | None = None
+    rank_scores: str | None = None
+    paths_figure: Path | None = None
+
+
+@dataclass
+class Page:
+    """
+    Everything the page shows.
+
+    :param meta: the line under the title (counts, settings, date)
+    :param problems: the problems of the input
+    :param groups: the group cards, in report order
+    :param rank_metric: the metric that ranks runs and groups
+    :param rank_stat: how a run's score is read (``final``, ``max``)
+    :param ranking: the groups ranked by ``rank_metric``
+    :param runs_table: the runs ranked by ``rank_metric``
+    :param improvement: the probability of improvement of lexicographic over scalar groups, as text (empty: none)
+    :param figures: metric -> its figure file
+    :param sheet: the composite sheet, None when there is none
+    """
+
+    meta: str
+    problems: list[ProblemRow] = field(default_factory=list)
+    groups: list[GroupCard] = field(default_factory=list)
+    rank_metric: str | None = None
+    rank_stat: str = "final"
+    ranking: pd.DataFrame = field(default_factory=pd.DataFrame)
+    runs_table: pd.DataFrame = field(default_factory=pd.DataFrame)
+    improvement: pd.DataFrame = field(default_factory=pd.DataFrame)
+    figures: dict[str, Path] = field(default_factory=dict)
+    sheet: Path | None = None
+
 
 _MIME = {".png": "image/png", ".svg": "image/svg+xml", ".pdf": "application/pdf"}
 _STYLE = """
@@ -47,16 +134,16 @@ def _table(frame: pd.DataFrame) -> str:
     return frame.to_html(index=False, na_rep="", float_format=lambda v: f"{v:.4g}", border=0, escape=True)
 
 
-def _problems(report: Report) -> str:
-    if not report.problems:
+def _problems(problems: list[ProblemRow]) -> str:
+    if not problems:
         return "<p>No problems: every file read completely, every run grouped.</p>"
     rows = "".join(
         f'<tr class="{_e(p.severity)}"><td>{_e(p.severity)}</td><td>{_e(p.kind)}</td>'
         f"<td>{_e(p.path)}</td><td>{_e(p.message)}</td></tr>"
-        for p in sorted(report.problems, key=lambda p: ({"skipped": 0, "trimmed": 1}.get(p.severity, 2), p.kind, p.path))
+        for p in sorted(problems, key=lambda p: ({"skipped": 0, "trimmed": 1}.get(p.severity, 2), p.kind, p.path))
     )
     counts = defaultdict(int)
-    for problem in report.problems:
+    for problem in problems:
         counts[problem.severity] += 1
     summary = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
     return (
@@ -65,66 +152,48 @@ def _problems(report: Report) -> str:
     )
 
 
-def _group_card(report: Report, group, paths: dict[str, Path]) -> str:
-    badges = "".join(f'<span class="tag">{_e(k)}: {_e(v)}</span>' for k, v in group.label_tags().items())
+def _group_card(page: Page, group: GroupCard) -> str:
+    badges = "".join(f'<span class="tag">{_e(k)}: {_e(v)}</span>' for k, v in group.tags.items())
     kind_class = "tag lex" if group.kind == "lexicographic" else "tag"
-    stats_line = ""
-    pairs = dict((g.name, s) for g, s in report.scores.get(report.rank_metric, []))
-    if group.name in pairs:
-        s = pairs[group.name]
-        stats_line = (
-            f"<p>{_e(report.rank_metric)}: IQM {_e(interval_text(s.iqm, *s.iqm_ci, s.n))}, "
-            f"mean {_e(interval_text(s.mean, *s.mean_ci, s.n))}</p>"
-        )
+    stats_line = f"<p>{_e(page.rank_metric)}: {_e(group.rank_scores)}</p>" if group.rank_scores is not None else ""
     rows = "".join(
-        f"<tr><td>{_e(r.name)}</td><td>{_e(r.tags.seed)}</td><td>{_e(r.tags.source)}</td>"
-        f'<td class="{"warn" if r.problems else ""}">{_e("; ".join(p.kind for p in r.problems))}</td></tr>'
+        f"<tr><td>{_e(r.name)}</td><td>{_e(r.seed)}</td><td>{_e(r.source)}</td>"
+        f'<td class="{"warn" if r.problems else ""}">{_e("; ".join(r.problems))}</td></tr>'
         for r in group.runs
     )
-    path_html = f"<figure>{_image(paths[group.name], 'xy paths of ' + group.name)}</figure>" if group.name in paths else ""
-    end = report.group_end.get(group.name)
+    path_html = (
+        f"<figure>{_image(group.paths_figure, 'xy paths of ' + group.name)}</figure>" if group.paths_figure is not None else ""
+    )
     return (
         f'<div class="card" id="group-{_e(slug(group.name))}"><h3>{_e(group.name)}</h3>'
         f'<span class="{kind_class}">{_e(group.kind)}</span>{badges}<span class="tag">runs: {len(group.runs)}</span>'
-        f'<span class="tag">common end step: {_e(end)}</span>{stats_line}'
+        f'<span class="tag">common end step: {_e(group.end_step)}</span>{stats_line}'
         f"<table><tr><th>run</th><th>seed</th><th>tags from</th><th>problems</th></tr>{rows}</table>{path_html}</div>"
     )
 
 
-def _groups(report: Report, paths: dict[str, Path]) -> str:
-    if not report.groups:
+def _groups(page: Page) -> str:
+    if not page.groups:
         return "<p>No groups (no run was selected or grouped).</p>"
-    sections: dict[str, list] = defaultdict(list)
-    for group in report.groups:
-        sections[group.objectives or "(mixed or unknown reward tags)"].append(group)
+    sections: dict[str, list[GroupCard]] = defaultdict(list)
+    for group in page.groups:
+        sections[group.reward].append(group)
     parts = []
     for reward, groups in sorted(sections.items()):
-        parts.append(f"<h3>Reward {_e(reward)}</h3>" + "".join(_group_card(report, g, paths) for g in groups))
+        parts.append(f"<h3>Reward {_e(reward)}</h3>" + "".join(_group_card(page, g) for g in groups))
     return "".join(parts)
 
 
-def _rank_table(report: Report) -> str:
-    return _table(pd.DataFrame(ranked_rows(report.scores.get(report.rank_metric, []))))
-
-
-def _improvement(report: Report) -> str:
-    table = report.improvement_table
+def _improvement(table: pd.DataFrame) -> str:
     if table.empty:
         return (
             "<p>No comparison: it needs a lexicographic group and a scalar group on the same env, with a metric for the"
             " lexicographic group's objectives in both.</p>"
         )
-    pretty = table.assign(
-        **{
-            "P(lex > scalar) [95% CI]": [
-                interval_text(r.probability, r.low, r.high, 2 if r.low == r.low else 1) for r in table.itertuples()
-            ]
-        }
-    ).drop(columns=["probability", "low", "high"])
-    return _table(pretty)
+    return _table(table)
 
 
-def _figures(report: Report, figures: dict[str, Path]) -> str:
+def _figures(figures: dict[str, Path]) -> str:
     families: dict[str, list[str]] = defaultdict(list)
     for metric in figures:
         families[metric.split("/", 1)[0] if "/" in metric else "other"].append(metric)
@@ -139,38 +208,25 @@ def _figures(report: Report, figures: dict[str, Path]) -> str:
     return "".join(parts) or "<p>No figures.</p>"
 
 
-def render_html(report: Report, figures: dict[str, Path], sheet: Path | None, paths: dict[str, Path]) -> str:
+def render_html(page: Page) -> str:
     """
     The report as one HTML page with every image inline, so it opens anywhere without a network.
 
-    :param report: the analysed report
-    :param figures: metric -> its figure file (PNG preferred)
-    :param sheet: the composite sheet, or None
-    :param paths: group name -> its xy-path figure
+    :param page: what the page shows
     :return: the HTML text
     """
-    options = report.options
-    meta = (
-        f"{len(report.runs)} runs in {len(report.groups)} groups (grouped by {', '.join(options.group_by)});"
-        f" ranked by {report.rank_metric} ({options.rank_stat}); x axis: {options.x_axis};"
-        f" final score of a training metric: mean of its last {options.final_fraction:.0%} of steps;"
-        f" intervals: {options.confidence:.0%} stratified percentile bootstrap, {options.reps} resamples;"
-        f" point estimates: {STATS_BACKEND}. Written {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC."
-    )
-    if options.where or options.tags:
-        meta += f" Selection: where {list(options.where)}, tags {list(options.tags)}."
-    sheet_html = f"<figure>{_image(sheet, 'all metrics')}</figure>" if sheet is not None else "<p>No figures.</p>"
+    sheet_html = f"<figure>{_image(page.sheet, 'all metrics')}</figure>" if page.sheet is not None else "<p>No figures.</p>"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>sb3_lex report</title><style>{_STYLE}</style></head><body>
-<h1>sb3_lex report</h1><p class="meta">{_e(meta)}</p>
-<nav><a href="#problems">Problems ({len(report.problems)})</a><a href="#groups">Groups</a><a href="#ranking">Ranking</a>
+<h1>sb3_lex report</h1><p class="meta">{_e(page.meta)}</p>
+<nav><a href="#problems">Problems ({len(page.problems)})</a><a href="#groups">Groups</a><a href="#ranking">Ranking</a>
 <a href="#improvement">Probability of improvement</a><a href="#figures">Figures</a><a href="#sheet">Sheet</a></nav>
-<h2 id="problems">Problems</h2>{_problems(report)}
-<h2 id="groups">Groups, by reward tags</h2>{_groups(report, paths)}
-<h2 id="ranking">Ranking</h2><h3>Groups by {_e(report.rank_metric)}</h3>{_rank_table(report)}
-<h3>Runs by {_e(report.rank_metric)} ({_e(options.rank_stat)})</h3>{_table(report.runs_table)}
-<h2 id="improvement">Probability of improvement, lexicographic over scalar, per objective</h2>{_improvement(report)}
-<h2 id="figures">Figures</h2>{_figures(report, figures)}
+<h2 id="problems">Problems</h2>{_problems(page.problems)}
+<h2 id="groups">Groups, by reward tags</h2>{_groups(page)}
+<h2 id="ranking">Ranking</h2><h3>Groups by {_e(page.rank_metric)}</h3>{_table(page.ranking)}
+<h3>Runs by {_e(page.rank_metric)} ({_e(page.rank_stat)})</h3>{_table(page.runs_table)}
+<h2 id="improvement">Probability of improvement, lexicographic over scalar, per objective</h2>{_improvement(page.improvement)}
+<h2 id="figures">Figures</h2>{_figures(page.figures)}
 <h2 id="sheet">Sheet</h2>{sheet_html}
 </body></html>
 """

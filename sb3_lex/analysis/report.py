@@ -16,6 +16,7 @@ The report: select, group, aggregate, then write figures, tables and one self-co
 
 from __future__ import annotations
 
+import datetime
 import fnmatch
 import json
 import math
@@ -48,6 +49,7 @@ from sb3_lex.analysis.aggregate import (
     run_length,
     select_runs,
 )
+from sb3_lex.analysis.html import GroupCard, Page, ProblemRow, RunRow, render_html
 from sb3_lex.analysis.load import LoadProblem, LoadResult, Run, load_runs
 
 __all__ = ["DEFAULT_METRICS", "RANK_METRICS", "Report", "ReportOptions", "analyse", "write_report"]
@@ -464,6 +466,73 @@ def ranked_rows(pairs: list) -> list[dict[str, object]]:
     ]
 
 
+def _improvement_text(improvement: pd.DataFrame) -> pd.DataFrame:
+    """:return: the improvement table with each probability and its interval as one text column"""
+    if not len(improvement):
+        return improvement
+    return improvement.assign(
+        **{
+            "P(lex > scalar) [95% CI]": [
+                interval_text(r.probability, r.low, r.high, 1 if math.isnan(r.low) else 2) for r in improvement.itertuples()
+            ]
+        }
+    ).drop(columns=["probability", "low", "high"])
+
+
+def html_page(report: Report, figures: dict[str, Path], sheet: Path | None, paths: dict[str, Path]) -> Page:
+    """
+    The plain data of the report's HTML page (see :func:`sb3_lex.analysis.html.render_html`).
+
+    :param report: the analysed report
+    :param figures: metric -> its figure file (PNG preferred)
+    :param sheet: the composite sheet, or None
+    :param paths: group name -> its xy-path figure
+    :return: the page
+    """
+    options = report.options
+    meta = (
+        f"{len(report.runs)} runs in {len(report.groups)} groups (grouped by {', '.join(options.group_by)});"
+        f" ranked by {report.rank_metric} ({options.rank_stat}); x axis: {options.x_axis};"
+        f" final score of a training metric: mean of its last {options.final_fraction:.0%} of steps;"
+        f" intervals: {options.confidence:.0%} stratified percentile bootstrap, {options.reps} resamples;"
+        f" point estimates: {STATS_BACKEND}. Written {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC."
+    )
+    if options.where or options.tags:
+        meta += f" Selection: where {list(options.where)}, tags {list(options.tags)}."
+    ranked = report.scores.get(report.rank_metric, [])
+    rank_scores = {
+        g.name: f"IQM {interval_text(s.iqm, *s.iqm_ci, s.n)}, mean {interval_text(s.mean, *s.mean_ci, s.n)}" for g, s in ranked
+    }
+    cards = [
+        GroupCard(
+            name=group.name,
+            kind=group.kind,
+            tags=group.label_tags(),
+            reward=group.objectives or "(mixed or unknown reward tags)",
+            runs=[
+                RunRow(run.name, run.tags.seed, run.tags.source, tuple(problem.kind for problem in run.problems))
+                for run in group.runs
+            ],
+            end_step=report.group_end.get(group.name),
+            rank_scores=rank_scores.get(group.name),
+            paths_figure=paths.get(group.name),
+        )
+        for group in report.groups
+    ]
+    return Page(
+        meta=meta,
+        problems=[ProblemRow(p.severity, p.kind, p.path, p.message) for p in report.problems],
+        groups=cards,
+        rank_metric=report.rank_metric,
+        rank_stat=options.rank_stat,
+        ranking=pd.DataFrame(ranked_rows(ranked)),
+        runs_table=report.runs_table,
+        improvement=_improvement_text(report.improvement_table),
+        figures=figures,
+        sheet=sheet,
+    )
+
+
 def _groups_markdown(report: Report) -> str:
     parts = []
     for metric, pairs in report.scores.items():
@@ -488,18 +557,7 @@ def _write_tables(report: Report, folder: Path) -> dict[str, Path]:
     title = f"Runs ranked by {report.rank_metric} ({report.options.rank_stat})\n\n"
     (folder / "runs.md").write_text("# " + title + markdown_table(report.runs_table), encoding="utf-8")
     (folder / "groups.md").write_text("# Groups, final performance\n\n" + _groups_markdown(report), encoding="utf-8")
-    pretty = (
-        improvement.assign(
-            **{
-                "P(lex > scalar) [95% CI]": [
-                    interval_text(r.probability, r.low, r.high, 1 if math.isnan(r.low) else 2)
-                    for r in improvement.itertuples()
-                ]
-            }
-        ).drop(columns=["probability", "low", "high"])
-        if len(improvement)
-        else improvement
-    )
+    pretty = _improvement_text(improvement)
     (folder / "improvement.md").write_text("# Probability of improvement\n\n" + markdown_table(pretty), encoding="utf-8")
     (folder / "problems.md").write_text("# Problems\n\n" + markdown_table(problems), encoding="utf-8")
     for name in ("runs.md", "groups.md", "improvement.md", "problems.md"):
@@ -598,8 +656,6 @@ def write_report(
     :return: the report's content (``report.problems`` lists everything skipped or trimmed)
     :raises ValueError: for bad options or keys (nothing is written then)
     """
-    from sb3_lex.analysis.html import render_html
-
     def cpu_seconds() -> float:
         # this process and its finished worker processes (each phase's pool has exited when its lap is taken)
         try:
@@ -628,7 +684,7 @@ def write_report(
     figures, sheet, paths = _write_figures(report, out_path, jobs)
     lap("figures")
     tables = _write_tables(report, out_path / "tables")
-    (out_path / "report.html").write_text(render_html(report, figures, sheet, paths), encoding="utf-8")
+    (out_path / "report.html").write_text(render_html(html_page(report, figures, sheet, paths)), encoding="utf-8")
     lap("tables_html")
     report.timings = timings
     summary = {

@@ -1,0 +1,124 @@
+"""
+The package's layout, read from its source (AST, nothing imported): no import cycle in ``sb3_lex/``, and
+``sb3_lex/common/`` imports no algorithm, command, analysis or benchmark module (the arrows run one way:
+common -> algorithms -> evaluation, zoo -> benchmark, analysis).
+
+Every import counts, the ones inside functions included: a cycle hidden in a function is still a circle for the
+reader.
+"""
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "sb3_lex"
+#: what sb3_lex/common/ must not import
+ABOVE_COMMON = ("sb3_lex.binned_dqn", "sb3_lex.lex_dqn", "sb3_lex.zoo", "sb3_lex.analysis", "sb3_lex.benchmark")
+
+
+def module_names(package: Path) -> dict[str, Path]:
+    """:return: dotted module name -> file, for every ``.py`` file of ``package`` (a package is its ``__init__``)"""
+    names = {}
+    for path in sorted(package.rglob("*.py")):
+        parts = path.relative_to(package.parent).with_suffix("").parts
+        names[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return names
+
+
+def _known(name: str, known: dict[str, Path]) -> str | None:
+    """:return: ``name`` or its nearest ancestor that is a module of the package, None outside it"""
+    while name and name not in known:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def imports_of(name: str, path: Path, known: dict[str, Path]) -> set[str]:
+    """:return: the package's modules that module ``name`` imports, anywhere in its file"""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    targets = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            candidates = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: from package, one level up per extra dot
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
+                module = f"{base}.{node.module}" if node.module else base
+            else:
+                module = node.module or ""
+            # ``from a import b`` imports module a.b when b is one, else a name of a
+            candidates = [f"{module}.{alias.name}" if f"{module}.{alias.name}" in known else module for alias in node.names]
+        else:
+            continue
+        targets.update(target for candidate in candidates if (target := _known(candidate, known)) is not None)
+    targets.discard(name)
+    return targets
+
+
+def import_graph(package: Path = PACKAGE) -> dict[str, set[str]]:
+    """:return: module -> the package's modules it imports"""
+    known = module_names(package)
+    return {name: imports_of(name, path, known) for name, path in known.items()}
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """:return: one import cycle (``[a, b, ..., a]``), None when there is none"""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                return [*path[path.index(target) :], target]
+            if target not in state and (cycle := visit(target)) is not None:
+                return cycle
+        path.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (cycle := visit(node)) is not None:
+            return cycle
+    return None
+
+
+def upward_imports(graph: dict[str, set[str]], low: str = "sb3_lex.common", high: tuple[str, ...] = ABOVE_COMMON) -> list[str]:
+    """:return: ``"module -> imported"`` for every import from ``low`` (and below) of a module of ``high``"""
+    return sorted(
+        f"{module} -> {target}"
+        for module, targets in graph.items()
+        if module == low or module.startswith(low + ".")
+        for target in targets
+        if any(target == prefix or target.startswith(prefix + ".") for prefix in high)
+    )
+
+
+def test_there_is_no_import_cycle_in_the_package() -> None:
+    graph = import_graph()
+    assert len(graph) > 40 and "sb3_lex.common.naming" in graph
+    assert find_cycle(graph) is None
+
+
+def test_common_imports_no_algorithm_command_analysis_or_benchmark() -> None:
+    assert upward_imports(import_graph()) == []
+
+
+def test_the_checks_find_a_cycle_and_an_upward_import_inside_a_function(tmp_path: Path) -> None:
+    package = tmp_path / "sb3_lex"
+    for folder in ("common", "binned_dqn", "analysis"):
+        (package / folder).mkdir(parents=True)
+        (package / folder / "__init__.py").write_text("")
+    (package / "__init__.py").write_text("from sb3_lex.binned_dqn import agent\n")
+    (package / "binned_dqn" / "agent.py").write_text("from sb3_lex.common import naming\n")
+    (package / "common" / "naming.py").write_text("def defaults():\n    from sb3_lex.binned_dqn.agent import Agent\n")
+    (package / "analysis" / "report.py").write_text("from . import html\n")
+    (package / "analysis" / "html.py").write_text("def render():\n    from .report import Report\n")
+    graph = import_graph(package)
+    assert graph["sb3_lex"] == {"sb3_lex.binned_dqn.agent"} and graph["sb3_lex.analysis.report"] == {"sb3_lex.analysis.html"}
+    assert upward_imports(graph) == ["sb3_lex.common.naming -> sb3_lex.binned_dqn.agent"]
+    assert find_cycle(graph) == ["sb3_lex.binned_dqn.agent", "sb3_lex.common.naming", "sb3_lex.binned_dqn.agent"]
+    (package / "common" / "naming.py").write_text("")
+    assert find_cycle(import_graph(package)) == ["sb3_lex.analysis.html", "sb3_lex.analysis.report", "sb3_lex.analysis.html"]
+    (package / "analysis" / "html.py").write_text("")
+    assert find_cycle(import_graph(package)) is None
