@@ -245,18 +245,53 @@ def test_ray_executor_runs_the_grid_and_writes_the_report(tmp_path: Path, tiny_g
 
 @pytest.mark.parametrize("algo", ["binned_dqn", "lex_dqn"])
 def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
-    """The main job's grid repeats the Ant-v4 entries of zoo_hyperparams/ (the recipe): the two must not drift apart."""
+    """The main job's grid takes the Ant-v4 entries of zoo_hyperparams/ (the recipe) as its bases, copying nothing."""
     import yaml
 
     from sb3_lex.zoo import load_hyperparams
 
-    base = yaml.safe_load(GRID_ALIASES["main"].read_text())["base"][algo]
+    assert yaml.safe_load(GRID_ALIASES["main"].read_text())["base"] == {"binned_dqn": "zoo:Ant-v4", "lex_dqn": "zoo:Ant-v4"}
     entry = load_hyperparams(algo, "Ant-v4")
-    recipe_keys = set(entry) - {"n_timesteps", "env_wrapper", "callback", "policy"}
-    assert {key: base.get(key) for key in recipe_keys} == {key: entry[key] for key in recipe_keys}
-    # The action bins are part of the recipe too
-    bins = [wrapper for wrapper in base["env_wrapper"] + entry["env_wrapper"] if "sb3_lex.MultiDiscreteToBox" in wrapper]
-    assert len(bins) == 2 and bins[0] == bins[1]
+    runs = [run for run in expand(GRID_ALIASES["main"], [0], budget="main") if run.point.algo == algo]
+    assert len(runs) == (1 if algo == "binned_dqn" else 2)
+    for run in runs:
+        hyperparams = run.point.hyperparams
+        assert {key: hyperparams[key] for key in set(entry) - {"n_timesteps", "env_wrapper"}} == {
+            key: entry[key] for key in set(entry) - {"n_timesteps", "env_wrapper"}
+        }
+        assert hyperparams["env_wrapper"][1] == entry["env_wrapper"][1] == {"sb3_lex.MultiDiscreteToBox": {"n_bins": 7}}
+        assert run.n_timesteps == 300_000
+    objectives = [run.point.hyperparams["env_wrapper"][0]["sb3_lex.MultiObjectiveReward"] for run in runs]
+    if algo == "binned_dqn":  # the scalar agent maximises the weighted sum, not the env's reward as the zoo entry does
+        assert objectives == [{"objectives": "5FWD+HLT+CST", "scalar_reward": "sum"}]
+    else:
+        assert objectives == [{"objectives": "[5FWD,HLT,CST]"}, {"objectives": "[HLT,5FWD,CST]"}]
+
+
+def test_a_change_of_the_zoo_recipe_changes_the_main_grids_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import shutil
+
+    import yaml
+
+    from sb3_lex.zoo import hyperparams_files
+
+    before = {run.name: run for run in expand(GRID_ALIASES["main"], [0], budget="main")}
+    recipes = tmp_path / "hyperparams"
+    shutil.copytree(hyperparams_files.HYPERPARAMS_DIR, recipes)
+    content = yaml.safe_load((recipes / "binned_dqn.yml").read_text())
+    reward_wrapper = content["Ant-v4"]["env_wrapper"][0]
+    content["Ant-v4"].update(gamma=0.99, env_wrapper=[reward_wrapper, {"sb3_lex.MultiDiscreteToBox": {"n_bins": 9}}])
+    (recipes / "binned_dqn.yml").write_text(yaml.safe_dump(content))
+    monkeypatch.setattr(hyperparams_files, "HYPERPARAMS_DIR", recipes)
+    after = {run.name: run for run in expand(GRID_ALIASES["main"], [0], budget="main")}
+    assert sorted(after) == sorted(before)
+    for name, run in after.items():
+        changed = run.identity() != before[name].identity()
+        assert changed == (run.point.algo == "binned_dqn")
+        if changed:
+            assert run.point.hyperparams["gamma"] == 0.99 and run.point.hyperparams["env_wrapper"][1] == {
+                "sb3_lex.MultiDiscreteToBox": {"n_bins": 9}
+            }
 
 
 def test_a_failed_report_says_how_to_write_it_again(tmp_path: Path) -> None:

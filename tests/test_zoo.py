@@ -256,6 +256,25 @@ def test_grid_merge_rules() -> None:
     assert base["env_wrapper"][0] == {"a.W": {"x": 1}}  # unchanged
 
 
+def test_a_grid_base_can_name_a_zoo_entry(tmp_path: Path) -> None:
+    grid = tmp_path / "grid.yml"
+    body = "env: Pendulum-v1\nbudgets: {short: {hyperparams: {n_timesteps: 100}}}\ngroups: {g: {algo: binned_dqn}}\n"
+    grid.write_text("base: {binned_dqn: 'zoo:Pendulum-v1'}\n" + body)
+    (point,) = load_grid(grid, "short")
+    assert point.hyperparams == {**load_hyperparams("binned_dqn", "Pendulum-v1"), "n_timesteps": 100}
+    for base, message in [
+        ("'zoo:Ant-v9'", r"base.binned_dqn: 'zoo:Ant-v9': .*binned_dqn.yml has no entry 'Ant-v9'; its entries are \["),
+        ("'Pendulum-v1'", r"base.binned_dqn must be a mapping of hyperparameters or 'zoo:<env id>'"),
+        ("'zoo:'", r"base.binned_dqn must be a mapping"),
+    ]:
+        grid.write_text(f"base: {{binned_dqn: {base}}}\n" + body)
+        with pytest.raises(HyperparameterError, match=message):
+            load_grid(grid, "short")
+    grid.write_text("base: {sac: 'zoo:Pendulum-v1'}\n" + body.replace("algo: binned_dqn", "algo: sac"))
+    with pytest.raises(HyperparameterError, match=r"base.sac: The package has no hyperparameter file for algo 'sac'"):
+        load_grid(grid, "short")
+
+
 def test_grid_point_through_train(tmp_path: Path) -> None:
     with pytest.raises(HyperparameterError, match="has no point 'nope'"):
         train_main(["--grid-point", "nope", "-f", str(tmp_path)])

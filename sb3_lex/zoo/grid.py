@@ -2,6 +2,9 @@
 A benchmark grid as data (``zoo_hyperparams/grid_original.yml``: the original study's) and its expansion into points,
 each one ``sb3-lex train --grid-point NAME`` run. The file's comments describe the format and the merge rules.
 
+An algorithm's ``base`` is a mapping of hyperparameters, or ``zoo:<env id>``: that env's entry of the package's
+``zoo_hyperparams/<algo>.yml``, read when the grid is expanded, so that a grid on the zoo's recipe holds no copy of it.
+
     sb3-lex grid                              # the original grid's points and their commands
     sb3-lex grid my_grid.yml --budget timesteps
 """
@@ -14,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_lex.zoo.hyperparams_files import HYPERPARAMS_DIR, HyperparameterError, read_yaml
+from sb3_lex.zoo.hyperparams_files import HYPERPARAMS_DIR, HyperparameterError, hyperparams_path, load_hyperparams, read_yaml
 
 ORIGINAL_GRID = HYPERPARAMS_DIR / "grid_original.yml"
 GRID_KEYS = frozenset({"env", "budgets", "base", "groups", "definitions"})
@@ -22,6 +25,8 @@ GROUP_KEYS = frozenset({"algo", "hyperparams", "axes", "env"})
 BUDGET_KEYS = frozenset({"hyperparams", "test_episodes", "test_patience"})
 #: the test phase's inactivity cut-off when a budget does not set ``test_patience`` (the original study's rule)
 DEFAULT_TEST_PATIENCE = 2
+#: a ``base`` that names a zoo entry: ``zoo:<env id>``
+ZOO_BASE = "zoo:"
 #: list-valued keys whose entries (``module.Class`` or ``{module.Class: kwargs}``) merge by class
 _CLASS_LISTS = ("env_wrapper", "callback")
 
@@ -113,6 +118,33 @@ def _check_keys(mapping: Any, allowed: frozenset[str], where: str) -> dict[str, 
     return mapping
 
 
+def resolve_base(algo: str, base: Any, where: str) -> dict[str, Any]:
+    """
+    :param algo: the algorithm whose base it is
+    :param base: a mapping of hyperparameters, or ``"zoo:<env id>"``
+    :param where: the grid file and key, for error messages
+    :return: the hyperparameters (``zoo:<env id>``: a copy of that entry of ``zoo_hyperparams/<algo>.yml``)
+    :raises HyperparameterError: naming ``where``, for another value, an algorithm without a zoo file or an env
+        without an entry in it
+    """
+    if isinstance(base, dict):
+        return base
+    if not isinstance(base, str) or not base.startswith(ZOO_BASE) or not base[len(ZOO_BASE) :].strip():
+        raise HyperparameterError(
+            f"{where} must be a mapping of hyperparameters or '{ZOO_BASE}<env id>' (an entry of "
+            f"zoo_hyperparams/{algo}.yml), got {base!r}"
+        )
+    env_id = base[len(ZOO_BASE) :].strip()
+    try:
+        path = hyperparams_path(algo)
+    except HyperparameterError as error:
+        raise HyperparameterError(f"{where}: {error}") from None
+    entries = read_yaml(path)
+    if env_id not in entries:
+        raise HyperparameterError(f"{where}: {base!r}: {path} has no entry {env_id!r}; its entries are {sorted(entries)}")
+    return load_hyperparams(algo, env_id, path)
+
+
 def load_grid(path: str | Path = ORIGINAL_GRID, budget: str = "episodes") -> list[GridPoint]:
     """
     Expand a grid file into its points, in file order (groups, then the axes' product).
@@ -120,8 +152,8 @@ def load_grid(path: str | Path = ORIGINAL_GRID, budget: str = "episodes") -> lis
     :param path: the grid file (default: the original study's grid)
     :param budget: a key of the file's ``budgets`` (the original grid: ``"episodes"`` or ``"timesteps"``)
     :return: the points
-    :raises HyperparameterError: naming the file and the key, for an unknown key, budget or algorithm base, an empty
-        axis, or two points with the same name
+    :raises HyperparameterError: naming the file and the key, for an unknown key, budget or algorithm base, a zoo base
+        that names no entry, an empty axis, or two points with the same name
     """
     path = Path(path)
     grid = _check_keys(read_yaml(path), GRID_KEYS, str(path))
@@ -140,6 +172,7 @@ def load_grid(path: str | Path = ORIGINAL_GRID, budget: str = "episodes") -> lis
     if not groups:
         raise HyperparameterError(f"{path}: 'groups' is missing or empty")
     points: list[GridPoint] = []
+    bases: dict[str, dict[str, Any]] = {}
     for group_name, group in groups.items():
         where = f"{path}: groups.{group_name}"
         group = _check_keys(group, GROUP_KEYS, where)
@@ -153,7 +186,9 @@ def load_grid(path: str | Path = ORIGINAL_GRID, budget: str = "episodes") -> lis
         for axis, values in axes.items():
             if not isinstance(values, dict) or not values:
                 raise HyperparameterError(f"{where}: axis {axis!r} must map tags to hyperparameters, got {values!r}")
-        start = merge(grid["base"][algo], group.get("hyperparams") or {})
+        if algo not in bases:
+            bases[algo] = resolve_base(algo, grid["base"][algo], f"{path}: base.{algo}")
+        start = merge(bases[algo], group.get("hyperparams") or {})
         for combination in itertools.product(*(values.items() for values in axes.values())):
             hyperparams = start
             for _, override in combination:

@@ -3,8 +3,9 @@
 #
 #   sb3-lex benchmark main --seeds 0-1 --workers 2 -o runs/main
 #
-# Format: zoo_hyperparams/grid_original.yml describes it. The recipe below is the Ant-v4 entry of
-# zoo_hyperparams/{binned_dqn,lex_dqn}.yml (benchmarks/RESULTS.md); keep the two in step when the recipe changes.
+# Format: zoo_hyperparams/grid_original.yml describes it. The recipe is not copied here: each algorithm's base is
+# the Ant-v4 entry of zoo_hyperparams/{binned_dqn,lex_dqn}.yml (benchmarks/RESULTS.md), read when the grid is
+# expanded, so that a change of the recipe there changes these runs.
 
 env: Ant-v4
 
@@ -19,39 +20,15 @@ budgets:
       n_timesteps: 300000
 
 base:
-  binned_dqn: &recipe
-    policy: MlpPolicy
-    env_wrapper:
-      - sb3_lex.MultiObjectiveReward:
-          objectives: "5FWD+HLT+CST"
-      - sb3_lex.MultiDiscreteToBox:
-          n_bins: 7
-    # Observations normalised, rewards not (LexDQN reads reward vectors; `normalize: true` would scale rewards too)
-    normalize: {norm_obs: true, norm_reward: false}
-    learning_rate: !!float 3e-4
-    buffer_size: 200000
-    learning_starts: 5000
-    batch_size: 128
-    gamma: 0.998
-    train_freq: 4
-    n_steps: 5
-    target_update_interval: 1000
-    exploration_fraction: 0.1
-    exploration_final_eps: 0.05
-    per_dimension_exploration: true
-    policy_kwargs:
-      net_arch: [512, 128]
-      layer_norm: true
-    callback:
-      - sb3_lex.common.callbacks.RewardComponentsCallback
-  lex_dqn:
-    <<: *recipe
-    slack: 0.01
+  binned_dqn: zoo:Ant-v4
+  lex_dqn: zoo:Ant-v4
 
 groups:
-  # The scalar agent: BinnedDQN maximising 5 FWD + HLT + CST
+  # The scalar agent: BinnedDQN maximising 5 FWD + HLT + CST (the zoo entry's agent maximises the env's reward)
   scalar:
     algo: binned_dqn
+    hyperparams:
+      env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "5FWD+HLT+CST", scalar_reward: sum}}]
     axes:
       reward:
         "[5FWD] [HLT] [CST]": {}
