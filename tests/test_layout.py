@@ -4,7 +4,8 @@ The package's layout, read from its source (AST, nothing imported): no import cy
 common -> algorithms -> evaluation, zoo -> benchmark, analysis).
 
 Every import counts, the ones inside functions included: a cycle hidden in a function is still a circle for the
-reader.
+reader. Only the cycle check leaves out the imports under ``if TYPE_CHECKING:``, which never run (a module may
+name, in its annotations, the class of a module that imports it).
 """
 
 import ast
@@ -32,11 +33,28 @@ def _known(name: str, known: dict[str, Path]) -> str | None:
     return name or None
 
 
-def imports_of(name: str, path: Path, known: dict[str, Path]) -> set[str]:
-    """:return: the package's modules that module ``name`` imports, anywhere in its file"""
+def _typing_only(tree: ast.Module) -> set[int]:
+    """:return: the ids of the nodes inside ``if TYPE_CHECKING:`` (or ``typing.TYPE_CHECKING``) blocks"""
+    inside = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+            for statement in node.body:
+                inside.update(id(child) for child in ast.walk(statement))
+    return inside
+
+
+def imports_of(name: str, path: Path, known: dict[str, Path], runtime_only: bool = False) -> set[str]:
+    """
+    :param runtime_only: leave out the imports under ``if TYPE_CHECKING:``
+    :return: the package's modules that module ``name`` imports, anywhere in its file
+    """
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     targets = set()
-    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+    tree = ast.parse(path.read_text(), filename=str(path))
+    typing_only = _typing_only(tree) if runtime_only else set()
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             candidates = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -54,10 +72,13 @@ def imports_of(name: str, path: Path, known: dict[str, Path]) -> set[str]:
     return targets
 
 
-def import_graph(package: Path = PACKAGE) -> dict[str, set[str]]:
-    """:return: module -> the package's modules it imports"""
+def import_graph(package: Path = PACKAGE, runtime_only: bool = False) -> dict[str, set[str]]:
+    """
+    :param runtime_only: leave out the imports under ``if TYPE_CHECKING:``
+    :return: module -> the package's modules it imports
+    """
     known = module_names(package)
-    return {name: imports_of(name, path, known) for name, path in known.items()}
+    return {name: imports_of(name, path, known, runtime_only) for name, path in known.items()}
 
 
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -95,7 +116,7 @@ def upward_imports(graph: dict[str, set[str]], low: str = "sb3_lex.common", high
 
 
 def test_there_is_no_import_cycle_in_the_package() -> None:
-    graph = import_graph()
+    graph = import_graph(runtime_only=True)
     assert len(graph) > 40 and "sb3_lex.common.naming" in graph
     assert find_cycle(graph) is None
 
@@ -120,5 +141,7 @@ def test_the_checks_find_a_cycle_and_an_upward_import_inside_a_function(tmp_path
     assert find_cycle(graph) == ["sb3_lex.binned_dqn.agent", "sb3_lex.common.naming", "sb3_lex.binned_dqn.agent"]
     (package / "common" / "naming.py").write_text("")
     assert find_cycle(import_graph(package)) == ["sb3_lex.analysis.html", "sb3_lex.analysis.report", "sb3_lex.analysis.html"]
-    (package / "analysis" / "html.py").write_text("")
-    assert find_cycle(import_graph(package)) is None
+    typing_only = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .report import Report\n"
+    (package / "analysis" / "html.py").write_text(typing_only)
+    assert find_cycle(import_graph(package, runtime_only=True)) is None
+    assert find_cycle(import_graph(package)) is not None

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from stable_baselines3.common.env_checker import check_env
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_lex.common import rewards
 from sb3_lex.common.rewards import (
     REWARD_COMPONENTS,
     ComponentUnavailableError,
@@ -23,6 +22,7 @@ from sb3_lex.common.rewards import (
     parse_objectives,
     register_reward_component,
 )
+from sb3_lex.common.rewards import registry as rewards_registry
 
 BUILTINS = ("FWD", "HLT", "CST", "ORG", "DST", "CNT")
 N_STEPS = 300
@@ -37,10 +37,10 @@ def _outside_the_repo(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.fixture
 def clean_registry() -> Iterator[None]:
     """Undo the registrations a test makes."""
-    saved = dict(rewards._REGISTRY)
+    saved = dict(rewards_registry._REGISTRY)
     yield
-    rewards._REGISTRY.clear()
-    rewards._REGISTRY.update(saved)
+    rewards_registry._REGISTRY.clear()
+    rewards_registry._REGISTRY.update(saved)
 
 
 def random_actions(env: gym.Env, n: int, seed: int = 0) -> np.ndarray:
