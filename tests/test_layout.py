@@ -145,3 +145,28 @@ def test_the_checks_find_a_cycle_and_an_upward_import_inside_a_function(tmp_path
     (package / "analysis" / "html.py").write_text(typing_only)
     assert find_cycle(import_graph(package, runtime_only=True)) is None
     assert find_cycle(import_graph(package)) is not None
+
+
+#: sb3_lex.__all__ before the package's rooms were rearranged (issue 20): user code keeps importing every one
+PUBLIC_NAMES = (
+    "REWARD_COMPONENTS", "BinnedDQN", "InactivityTermination", "LexDQN", "LexEvalCallback", "MultiDiscreteToBox",
+    "MultiObjectiveReward", "Objective", "ResumableCheckpointCallback", "RewardCeiling", "RewardComponentsCallback",
+    "RunRecordCallback", "StepCap", "__version__", "folder_name", "format_objectives", "latest_checkpoint",
+    "load_checkpoint", "make_run_record", "make_test_env", "parse_objectives", "register_reward_component", "resume",
+    "resume_learning", "run_label", "run_test_phase",
+)  # fmt: skip
+
+
+def test_the_public_names_and_the_old_module_paths_still_import() -> None:
+    import sb3_lex
+    import sb3_lex.evaluation
+    import sb3_lex.test_phase
+    from sb3_lex.common import callbacks, checkpoints
+
+    assert set(PUBLIC_NAMES) <= set(sb3_lex.__all__)
+    assert all(hasattr(sb3_lex, name) for name in sb3_lex.__all__)
+    # the checkpoint names at their old module (YAML callback lists name classes by module), the test phase's command
+    for name in checkpoints.__all__:
+        assert getattr(callbacks, name) is getattr(checkpoints, name)
+    assert sb3_lex.test_phase.main is sb3_lex.evaluation.test_phase.main
+    assert sb3_lex.test_phase.run_test_phase is sb3_lex.run_test_phase is sb3_lex.evaluation.run_test_phase
