@@ -151,6 +151,25 @@ class EvaluationCurve(BaseCallback):
         return True
 
 
+class LagrangianTrace(BaseCallback):
+    """LexDQN ``selection="lagrangian"``: its weights, smoothed returns, bounds and multipliers every ``every`` steps."""
+
+    def __init__(self, every: int = 2000) -> None:
+        super().__init__()
+        self.every, self.points = every, []
+
+    def _on_step(self) -> bool:
+        state = getattr(self.model, "lagrangian_state", None)
+        if state is not None and self.num_timesteps % self.every == 0:
+            bounds = self.model.lagrangian_bounds()
+            self.points.append({
+                "timesteps": self.num_timesteps, "weights": self.model.objective_weights().tolist(),
+                "returns": state.mean_return.tolist(), "bounds": [None if np.isnan(b) else b for b in bounds.tolist()],
+                "multipliers": state.multipliers.tolist(),
+            })  # fmt: skip
+        return True
+
+
 def run(config: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)
     hyperparams = zoo_schedules({**recipe(config["algo"]), **config["hyperparams"]})
@@ -160,10 +179,13 @@ def run(config: dict[str, Any]) -> dict[str, Any]:
     model = ALGOS[config["algo"]]("MlpPolicy", env, seed=config["seed"], **hyperparams)
     curve = EvaluationCurve(config["eval_every"], 5, 20_000 + config["seed"])
     start = time.perf_counter()
-    model.learn(config["timesteps"], callback=curve)
+    trace = LagrangianTrace()
+    model.learn(config["timesteps"], callback=[curve, trace])
     train_seconds = time.perf_counter() - start - curve._eval_seconds
     final = evaluate(model, config["eval_episodes"], 10_000 + config["seed"])
     result = {**config, "train_seconds": train_seconds, **final, "curve": curve.points}
+    if trace.points:
+        result["lagrangian"] = trace.points
     out = Path(config["out"])
     out.mkdir(parents=True, exist_ok=True)
     name = f"{config['algo']}_{config['objectives'] or 'standard'}_{config['timesteps']}_{config['tag']}_s{config['seed']}"

@@ -41,6 +41,7 @@ CONFIGS: dict[str, dict[str, Any] | None] = {
     "threshold + intersection (original)": dict(lex_update="threshold", selection="intersection", **ORIGINAL_SLACK),
     "threshold + sequential, slack=0.01": dict(lex_update="threshold", selection="sequential", **ORIGINAL_SLACK),
     "joint + intersection, slack=0.01": dict(lex_update="joint", selection="intersection", **ORIGINAL_SLACK),
+    "joint + lagrangian (return-level, its defaults)": dict(selection="lagrangian"),
     "BinnedDQN on the sum": None,
 }
 
@@ -90,7 +91,8 @@ class PreferredSetSizes:
 
     def predict(self, observation: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, Any]:
         action, state = self.model.predict(observation, deterministic=deterministic)
-        self.sizes.append(preferred_set_sizes(self.model.q_net.last_preferred)[0].item())
+        sizes = preferred_set_sizes(self.model.q_net.last_preferred)  # none under "lagrangian"
+        self.sizes.append(sizes[0].item() if len(sizes) else math.nan)
         return action, state
 
 

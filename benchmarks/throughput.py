@@ -78,13 +78,22 @@ def agents(args: argparse.Namespace) -> dict[str, Callable]:
         made[f"{name} (Ant recipe)"] = lambda algo=algo, name=name, objectives=objectives: recipe_model(
             algo, objectives, kwargs
         )
+    made["LexDQN lagrangian (Ant recipe)"] = lambda: recipe_model(
+        "lex_dqn", "[5FWD,HLT,CST]", kwargs, selection="lagrangian", lagrangian_base_weights=[0.2, 1, 1]
+    )
+    if args.agents:
+        unknown = sorted(set(args.agents) - set(made))
+        if unknown:
+            raise SystemExit(f"unknown agents {unknown}; known: {sorted(made)}")
+        made = {name: make for name, make in made.items() if name in args.agents or name in ("SB3 DQN", "BinnedDQN")}
     return made
 
 
-def recipe_model(algo: str, objectives: str | None, kwargs: dict) -> BinnedDQN:
+def recipe_model(algo: str, objectives: str | None, kwargs: dict, **overrides: object) -> BinnedDQN:
     from sb3_lex import LexDQN
 
     hyperparams = {**recipe(algo), **{k: kwargs[k] for k in ("learning_starts", "buffer_size", "seed", "device")}}
+    hyperparams.update(overrides)
     env = make_env(objectives, hyperparams.pop("n_bins"), normalize_kwargs(hyperparams.pop("normalize", False)))
     return (LexDQN if algo == "lex_dqn" else BinnedDQN)("MlpPolicy", env, **hyperparams)
 
@@ -109,6 +118,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--n-bins", type=int, default=11)
     parser.add_argument("--learning-starts", type=int, default=1000)
+    parser.add_argument(
+        "--agents", nargs="+", default=None, help='only these rows (and the two baselines), e.g. "LexDQN (Ant recipe)"'
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
 

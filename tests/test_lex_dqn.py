@@ -260,7 +260,7 @@ def test_ant_with_defaults():
     assert model.replay_buffer.rewards[:2000, 0].shape == (2000, 3)
 
 
-@pytest.mark.parametrize("selection", ["sequential", "intersection"])
+@pytest.mark.parametrize("selection", ["sequential", "intersection", "lagrangian"])
 def test_missing_bins_of_uneven_dimensions_are_never_chosen(selection):
     from stable_baselines3.common.utils import ConstantSchedule
 
@@ -270,6 +270,8 @@ def test_missing_bins_of_uneven_dimensions_are_never_chosen(selection):
         spaces.Box(-1, 1, (4,), np.float32), spaces.MultiDiscrete([2, 7]), ConstantSchedule(1e-3),
         net_arch=[8], n_objectives=3, selection=selection,
     )  # fmt: skip
+    if selection == "lagrangian":  # a weight of 0 must not turn the missing bins' -inf into NaN
+        policy.q_net.objective_weights.copy_(th.tensor([0.0, 2.0, 1.0]))
     actions = policy._predict(th.randn(500, 4, generator=th.Generator().manual_seed(0)))
     assert actions[:, 0].max() <= 1 and actions[:, 1].max() <= 6
     assert len(actions[:, 1].unique()) > 2  # the wide dimension does use its bins

@@ -74,6 +74,8 @@ def test_the_label_reads_the_defaults_the_algorithms_hand_over(monkeypatch):
         (dict(absolute_slack=0.25), "[SL-01] [AS-25] [INT]"),
         (dict(selection="sequential"), "[SL-01] |"),
         (dict(selection="sequential", bootstrap="per_objective"), "[SL-01] [PO] |"),
+        (dict(selection="lagrangian"), "[LEX] [20S] [LT-5] [LAG] |"),
+        (dict(selection="lagrangian", lagrangian_base_weights=[1, 0.2, 1]), "[LAG] [LB1,-2,1] |"),
         (dict(batch_size=64), "[512,64]"),
         (dict(policy_kwargs=dict(net_arch=[512, 128])), "[512-128,128]"),
         (dict(policy_kwargs=dict(net_arch=[256, 256, 256])), "[256x3,128]"),
@@ -127,3 +129,11 @@ def test_the_run_record_round_trips_as_json(tmp_path):
     assert read_run_record(tmp_path) == json.loads(json.dumps(record)) and not list(tmp_path.glob("*.tmp"))
     with pytest.raises(FileNotFoundError, match=r"has no run\.json"):
         read_run_record(tmp_path / "elsewhere")
+
+
+def test_the_lagrangian_tag_reads_back():
+    from sb3_lex.analysis.tags import parse_label
+
+    label = run_label("lex_dqn", "Ant-v4", {"selection": "lagrangian"}, "[5FWD,HLT,CST]")
+    assert parse_label(label).hyperparams["selection"] == "lagrangian"
+    assert "[SL" not in label  # the per-step slacks do not apply

@@ -158,6 +158,8 @@ def _model_tag_values(model: tuple[str, ...]) -> dict[str, Any]:
             values["bias"] = False
         elif tag == "INT":
             values["selection"] = "intersection"
+        elif tag == "LAG":
+            values["selection"] = "lagrangian"
         elif match := _NUMBERED.match(tag):
             # LT-5 = 0.5, LT-3 = 0.3, SL-01 = 0.01: the digits are the decimals
             key = "loss_threshold" if match["name"] == "LT" else "slack"

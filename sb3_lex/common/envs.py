@@ -10,6 +10,11 @@ from gymnasium import spaces
 # Lexicographic optimum: bin 1 (best objective 1, tied with bin 0, then best objective 2).
 # Optimum of the sum and of objective 2 alone: bin 2.
 LEX_CHOICE_TABLE = np.array([[1.0, 0.0], [1.0, 0.6], [0.0, 3.0], [0.6, 1.5], [0.7, 0.2]], dtype=np.float32)
+# Three objectives with exact ties: objective 1 ties bins 0, 1 and 4, objective 2 ties bins 0 and 1 among them,
+# objective 3 decides. Lexicographic optimum: bin 1 (1, 1, 0.5); the sum's and objective 3's optimum: bin 2.
+LEX_TIES_TABLE = np.array(
+    [[1.0, 1.0, 0.0], [1.0, 1.0, 0.5], [0.5, 1.0, 2.0], [0.0, 2.0, 1.0], [1.0, 0.0, 0.0]], dtype=np.float32
+)
 # Training settings under which LexDQN's defaults find the optimum in ~5000 steps (tests, benchmarks/lex_choice.py)
 LEX_CHOICE_HYPERPARAMS: dict[str, Any] = dict(
     learning_rate=1e-3,
@@ -35,17 +40,28 @@ class LexChoiceEnv(gym.Env):
     Lexicographic optimum per step: bin 1 in context 0 and bin 3 in context 1, worth (1.0, 0.6);
     the sum's and objective 2's optimum: bin 2, worth (0.0, 3.0).
 
+    Another table (one row per bin, one column per objective) gives another choice, e.g. :data:`LEX_TIES_TABLE`
+    (three objectives, exact ties); its lexicographic optimum is found exactly, ties broken by the next objective.
+
     :param n_dims: number of action dimensions
     :param episode_length: steps per episode
+    :param table: the reward vectors of the bins in context 0, ``(n_bins, K)``; default :data:`LEX_CHOICE_TABLE`
     """
 
-    lexicographic_bins = (1, 3)  # per context
-
-    def __init__(self, n_dims: int = 2, episode_length: int = 5) -> None:
+    def __init__(self, n_dims: int = 2, episode_length: int = 5, table: np.ndarray | None = None) -> None:
+        self.table = np.asarray(LEX_CHOICE_TABLE if table is None else table, dtype=np.float32)
+        if self.table.ndim != 2 or len(self.table) < 2:
+            raise ValueError(f"table must have one row per bin (>= 2) and one column per objective, got {self.table.shape}")
+        n_bins, n_objectives = self.table.shape
+        # The lexicographic optimum: keep the bins that tie on each objective's best, in order (per context)
+        best = np.arange(n_bins)
+        for column in self.table.T:
+            best = best[column[best] == column[best].max()]
+        self.lexicographic_bins = (int(best[0]), n_bins - 1 - int(best[0]))
         self.n_dims, self.episode_length = n_dims, episode_length
-        self.action_space = spaces.MultiDiscrete([len(LEX_CHOICE_TABLE)] * n_dims)
+        self.action_space = spaces.MultiDiscrete([n_bins] * n_dims)
         self.observation_space = spaces.Box(0.0, 1.0, (2 * n_dims + 1,), np.float32)
-        self.reward_space = spaces.Box(-np.inf, np.inf, (2,), np.float32)
+        self.reward_space = spaces.Box(-np.inf, np.inf, (n_objectives,), np.float32)
         self._contexts = np.zeros(n_dims, dtype=np.int64)
         self._t = 0
 
@@ -63,8 +79,8 @@ class LexChoiceEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         action = np.asarray(action)
-        bins = np.where(self._contexts == 0, action, len(LEX_CHOICE_TABLE) - 1 - action)
-        vector_reward = LEX_CHOICE_TABLE[bins].mean(axis=0)
+        bins = np.where(self._contexts == 0, action, len(self.table) - 1 - action)
+        vector_reward = self.table[bins].mean(axis=0)
         lexicographic = np.mean(action == np.array(self.lexicographic_bins)[self._contexts])
         self._t += 1
         self._contexts = self.np_random.integers(0, 2, self.n_dims)
@@ -76,18 +92,21 @@ class Predictor(Protocol):
     def predict(self, observation: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, Any]: ...
 
 
-def evaluate_lex_choice(model: Predictor, episodes: int = 40, seed: int = 12345) -> tuple[float, np.ndarray]:
+def evaluate_lex_choice(
+    model: Predictor, episodes: int = 40, seed: int = 12345, table: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
     """
     Greedy episodes on :class:`LexChoiceEnv`.
 
     :param model: anything with SB3's ``predict``
     :param episodes: number of episodes
     :param seed: seed of the contexts
-    :return: the share of lexicographically optimal choices, and the mean per-episode sums of the two objectives
+    :param table: the env's table (default :data:`LEX_CHOICE_TABLE`)
+    :return: the share of lexicographically optimal choices, and the mean per-episode sums of the objectives
     """
-    env = LexChoiceEnv()
+    env = LexChoiceEnv(table=table)
     env.reset(seed=seed)
-    shares, sums = [], np.zeros(2)
+    shares, sums = [], np.zeros(env.table.shape[1])
     for _ in range(episodes):
         obs, _ = env.reset()
         done = False

@@ -9,7 +9,8 @@ A label reads ``<env> <model tags> | <reward tags> <size tag>``, e.g.
   (target network copied at episode end), ``[EPS]`` (episodic epsilon decay), ``[<N>S]`` (N bins per dimension,
   when ``n_bins`` is given), ``[NOB]`` (no bias), and for LexDQN ``[LT-5]`` (threshold update rule, loss threshold
   0.5), ``[SL-01]`` (slack 0.01, always shown), ``[INT]`` (intersection selection) and ``[PO]`` (per-objective
-  bootstrap). A number below 1 is written
+  bootstrap), or ``[LAG]`` for the return-level rule (``selection="lagrangian"``, no slack tags), with
+  ``[LB-2,1,1]`` for base weights that are not all 1. A number below 1 is written
   as the study did, ``-`` for ``0.`` (0.5: ``-5``, 0.01: ``-01``); 1 or more as it is (``LT1.5``); a per-objective
   slack lists its values (``[SL-01,-1]``); LexDQN's other tolerances are tagged when not 0: ``[AS<x>]``
   (``absolute_slack``) and ``[TS<x>]`` (``td_error_slack``, 1 by default: ``[TS1]``);
@@ -154,6 +155,13 @@ def model_tags(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
     if algo == "lex_dqn":
         if params["lex_update"] == "threshold":
             tags.append("LT" + _number_tag(params["loss_threshold"]))
+        if params["selection"] == "lagrangian":
+            # the return-level rule: no per-step slack; its base weights when they are not all 1
+            tags.append("LAG")
+            base = params.get("lagrangian_base_weights", 1.0)
+            if any(float(b) != 1.0 for b in (base if isinstance(base, list | tuple) else [base])):
+                tags.append("LB" + _numbers_tag(base))
+            return tags
         tags.append("SL" + _numbers_tag(params["slack"]))
         # the other two tolerances of the preferred sets, tagged when they are used
         if _any_nonzero(params.get("absolute_slack", 0.0)):

@@ -1,5 +1,6 @@
 import math
 import warnings
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -12,12 +13,24 @@ from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
 from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
-from sb3_lex.common.selection import SELECTION_RULES, SlackSpec, preferred_set_sizes
+from sb3_lex.common.selection import SlackSpec, per_objective_slacks, preferred_set_sizes
+from sb3_lex.lex_dqn.lagrangian import (
+    DEFAULT_ABSOLUTE_TOLERANCE,
+    DEFAULT_NOISE_TOLERANCE,
+    DEFAULT_PID,
+    DEFAULT_RELAX,
+    DEFAULT_SMOOTHING,
+    DEFAULT_TOLERANCE,
+    LagrangianState,
+    first_order_weights,
+    update_lagrangian,
+)
 from sb3_lex.lex_dqn.policies import (
     DEFAULT_ABSOLUTE_SLACK,
     DEFAULT_SLACK,
     DEFAULT_TD_ERROR_DECAY,
     DEFAULT_TD_ERROR_SLACK,
+    SELECTIONS,
     CnnPolicy,
     LexDQNPolicy,
     LexQNetwork,
@@ -52,8 +65,13 @@ class LexDQN(BinnedDQN):
         that the earlier objectives left it. Each of the three slacks is one number >= 0 for every objective, or a
         list with one per objective but the last (``"sequential"``; all K with ``"intersection"``). The three
         tolerances add up; the original study's rule (the previous default) is ``slack=0.01, td_error_slack=0``
-    :param selection: ``"sequential"`` (default, each objective refines what the earlier ones allow) or
-        ``"intersection"`` (the original study: intersect the preferred sets, falling back to objective 1's)
+    :param selection: ``"sequential"`` (default, each objective refines what the earlier ones allow),
+        ``"intersection"`` (the original study: intersect the preferred sets, falling back to objective 1's), or
+        ``"lagrangian"``: priority on returns instead of per-step Q-values. The agent acts greedily, per dimension,
+        on ``sum_k w_k Q_k`` (and so does its Double-DQN target), with weights from Lagrange multipliers on the
+        constraints ``J_k >= Jhat_k - tol_k`` for every objective but the last (:mod:`sb3_lex.lex_dqn.lagrangian`):
+        ``J_k`` the smoothed training-episode return, ``Jhat_k`` the best one reached while the constraints above
+        held. The per-step slacks are unused
     :param absolute_slack: absolute tolerance, in units of each objective's Q-values
     :param td_error_slack: tolerance in units of each objective's own value uncertainty: ``rms_k`` is the running
         root mean square of objective k's TD errors, updated at every gradient step from the batch's errors (no
@@ -72,6 +90,23 @@ class LexDQN(BinnedDQN):
         (default): every episode is lexicographic. The lexicographic choice can stay where the first objective's
         one-step gains are below its slack (an Ant that stands); these episodes give every head the data of the
         scalar trade-off. Greedy evaluation (``deterministic=True``) is always lexicographic
+    :param lagrangian_base_weights: ``"lagrangian"``: the base weights ``beta`` (one number for all, or K), >= 0,
+        on the objectives as weighted in the reward spec; the agent acts on ``sum_k beta_k Q_k`` while every
+        constraint holds, and a constraint's multiplier ``mu_k`` adds ``mu_k * sum_{j>k} beta_j`` to its weight
+    :param lagrangian_tolerance: ``"lagrangian"``: relative tolerance of each constraint, a fraction of
+        ``|Jhat_k|``: one number >= 0 for all, or a list with one per objective but the last
+    :param lagrangian_absolute_tolerance: ``"lagrangian"``: absolute tolerance, in units of the objective's
+        returns, like ``lagrangian_tolerance``; the two add up
+    :param lagrangian_noise_tolerance: ``"lagrangian"``: tolerance in standard errors of the smoothed return
+        (estimated from the episodes' spread), like ``lagrangian_tolerance``; it keeps a noisy objective's tracked
+        best, which lies above its mean, from making its constraint unsatisfiable
+    :param lagrangian_pid: ``"lagrangian"``: the multipliers' PID gains ``(kp, ki, kd)`` on the violation in
+        units of the objective's smoothed absolute return
+    :param lagrangian_relax: ``"lagrangian"``: in (0, 1], how much slower the integral falls while a constraint
+        holds than it rises while violated (1: plain PID); below 1 it damps the flipping of a greedy policy
+    :param lagrangian_smoothing: ``"lagrangian"``: in [0, 1), the weight of the past in the moving average of
+        the episode returns (about ``1 / (1 - smoothing)`` episodes; that many episodes pass before the
+        multipliers move)
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -95,11 +130,18 @@ class LexDQN(BinnedDQN):
         td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
         bootstrap: str = "lexicographic",
         scalarised_exploration: float = 0.0,
+        lagrangian_base_weights: float | Sequence[float] = 1.0,
+        lagrangian_tolerance: SlackSpec = DEFAULT_TOLERANCE,
+        lagrangian_absolute_tolerance: SlackSpec = DEFAULT_ABSOLUTE_TOLERANCE,
+        lagrangian_noise_tolerance: SlackSpec = DEFAULT_NOISE_TOLERANCE,
+        lagrangian_pid: Sequence[float] = DEFAULT_PID,
+        lagrangian_relax: float = DEFAULT_RELAX,
+        lagrangian_smoothing: float = DEFAULT_SMOOTHING,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
         _check_choice("lex_update", lex_update, LEX_UPDATES)
-        _check_choice("selection", selection, SELECTION_RULES)
+        _check_choice("selection", selection, SELECTIONS)
         _check_choice("bootstrap", bootstrap, BOOTSTRAPS)
         if bootstrap == "per_objective" and selection != "sequential":
             raise ValueError(
@@ -114,7 +156,12 @@ class LexDQN(BinnedDQN):
             isinstance(scalarised_exploration, int | float) and 0.0 <= scalarised_exploration <= 1.0
         ):
             raise ValueError(f"scalarised_exploration must be a share in [0, 1], got {scalarised_exploration!r}")
-        slacks = dict(slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack)
+        _check_lagrangian_options(lagrangian_pid, lagrangian_relax, lagrangian_smoothing)
+        slacks = dict(
+            slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
+            lagrangian_tolerance=lagrangian_tolerance, lagrangian_absolute_tolerance=lagrangian_absolute_tolerance,
+            lagrangian_noise_tolerance=lagrangian_noise_tolerance, lagrangian_base_weights=lagrangian_base_weights,
+        )  # fmt: skip
         for name, value in slacks.items():
             # The count per objective is checked once K is known (_setup_model); the values here
             values = list(value) if isinstance(value, list | tuple) else [value]
@@ -131,6 +178,15 @@ class LexDQN(BinnedDQN):
         self.td_error_decay = td_error_decay
         self.bootstrap = bootstrap
         self.scalarised_exploration = scalarised_exploration
+        self.lagrangian_base_weights = lagrangian_base_weights
+        self.lagrangian_tolerance = lagrangian_tolerance
+        self.lagrangian_absolute_tolerance = lagrangian_absolute_tolerance
+        self.lagrangian_noise_tolerance = lagrangian_noise_tolerance
+        self.lagrangian_pid = tuple(float(g) for g in lagrangian_pid)
+        self.lagrangian_relax = lagrangian_relax
+        self.lagrangian_smoothing = lagrangian_smoothing
+        # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
+        self.lagrangian_state: LagrangianState | None = None
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
         self.objective_losses = np.zeros((0, 0), dtype=np.float32)
         if _init_setup_model:
@@ -185,6 +241,82 @@ class LexDQN(BinnedDQN):
         # choosing a training action
         self._scalarised_envs = np.zeros(self.n_envs, dtype=bool)
         self._in_rollout = False
+        if self.selection == "lagrangian":
+            self._setup_lagrangian()
+
+    def _setup_lagrangian(self) -> None:
+        k = self.n_objectives
+        self._tolerances = per_objective_slacks("lagrangian_tolerance", self.lagrangian_tolerance, k, "sequential")
+        self._absolute_tolerances = per_objective_slacks(
+            "lagrangian_absolute_tolerance", self.lagrangian_absolute_tolerance, k, "sequential"
+        )
+        self._noise_tolerances = per_objective_slacks(
+            "lagrangian_noise_tolerance", self.lagrangian_noise_tolerance, k, "sequential"
+        )
+        base = self.lagrangian_base_weights
+        if isinstance(base, list | tuple) and len(base) != k:
+            raise ValueError(f"lagrangian_base_weights has {len(base)} values, but there are {k} objectives: got {list(base)}")
+        self._base_weights = np.broadcast_to(np.asarray(base, dtype=np.float64), (k,)).copy()
+        if not self._base_weights.sum() > 0:
+            raise ValueError(f"lagrangian_base_weights must not all be 0, got {base!r}")
+        if self.lagrangian_state is None:
+            self.lagrangian_state = LagrangianState(k)
+        elif self.lagrangian_state.n_objectives != k:
+            raise ValueError(f"the saved multipliers are for {self.lagrangian_state.n_objectives} objectives, not {k}")
+        # Each env's return vector of its running episode
+        self._episode_vector_returns = np.zeros((self.n_envs, k))
+        self._apply_objective_weights()
+
+    def objective_weights(self) -> np.ndarray:
+        """:return: the weights ``w`` that the ``"lagrangian"`` selection acts on now, ``(K,)``"""
+        if self.lagrangian_state is None:
+            raise ValueError(f"objective_weights() needs selection='lagrangian', got selection={self.selection!r}")
+        return first_order_weights(self._base_weights, self.lagrangian_state.multipliers)
+
+    def lagrangian_bounds(self) -> np.ndarray:
+        """:return: each constraint's bound ``Jhat_k - tol_k`` now, ``(K,)`` (NaN: the last objective; before the warm-up)"""
+        if self.lagrangian_state is None:
+            raise ValueError(f"lagrangian_bounds() needs selection='lagrangian', got selection={self.selection!r}")
+        return self.lagrangian_state.bounds(self._tolerances, self._absolute_tolerances, self._noise_tolerances)
+
+    def _apply_objective_weights(self) -> None:
+        weights = th.as_tensor(self.objective_weights(), dtype=th.float32, device=self.device)
+        self.q_net.objective_weights.copy_(weights)
+        self.q_net_target.objective_weights.copy_(weights)
+
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        if self.lagrangian_state is not None:
+            self._episode_vector_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
+            for env_index in np.flatnonzero(dones):
+                self._update_lagrangian(self._episode_vector_returns[env_index])
+                self._episode_vector_returns[env_index] = 0.0
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+    def _update_lagrangian(self, episode_return: np.ndarray) -> None:
+        state = self.lagrangian_state
+        update_lagrangian(
+            state, episode_return, self._tolerances, self._absolute_tolerances, self._noise_tolerances, self.lagrangian_pid,
+            self.lagrangian_relax, self.lagrangian_smoothing,
+        )  # fmt: skip
+        self._apply_objective_weights()
+        weights = self.objective_weights()
+        bounds = self.lagrangian_bounds()
+        for k in range(self.n_objectives):
+            self.logger.record(f"rollout/weight_obj{k + 1}", float(weights[k]))
+            self.logger.record(f"rollout/return_obj{k + 1}", float(state.mean_return[k]))
+            if k < self.n_objectives - 1 and not np.isnan(bounds[k]):
+                self.logger.record(f"train/lagrange_obj{k + 1}", float(state.multipliers[k]))
+                self.logger.record(f"rollout/bound_obj{k + 1}", float(bounds[k]))
+                # >= 0 while the constraint holds
+                self.logger.record(f"rollout/constraint_obj{k + 1}", float(state.mean_return[k] - bounds[k]))
 
     def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
         if self.bootstrap == "lexicographic":
@@ -242,6 +374,8 @@ class LexDQN(BinnedDQN):
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if resets:
             self._draw_scalarised_episodes(np.ones(self.n_envs, dtype=bool))
+            if self.lagrangian_state is not None:
+                self._episode_vector_returns[:] = 0.0
         return result
 
     def _draw_scalarised_episodes(self, starting: np.ndarray) -> None:
@@ -285,3 +419,15 @@ class LexDQN(BinnedDQN):
             for k, size in enumerate(preferred_set_sizes(self.q_net.last_preferred).tolist(), start=1):
                 self.logger.record_mean(f"rollout/preferred_bins_obj{k}", size)
         return actions
+
+
+def _check_lagrangian_options(pid: Sequence[float], relax: float, smoothing: float) -> None:
+    def is_number(value: Any) -> bool:
+        return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+    if isinstance(pid, str) or not isinstance(pid, Sequence) or len(pid) != 3 or not all(is_number(g) and g >= 0 for g in pid):
+        raise ValueError(f"lagrangian_pid must be three finite gains >= 0 (kp, ki, kd), got {pid!r}")
+    if not (is_number(relax) and 0.0 < relax <= 1.0):
+        raise ValueError(f"lagrangian_relax must lie in (0, 1], got {relax!r}")
+    if not (is_number(smoothing) and 0.0 <= smoothing < 1.0):
+        raise ValueError(f"lagrangian_smoothing must lie in [0, 1), got {smoothing!r}")

@@ -17,6 +17,8 @@ from sb3_lex.common.selection import (
     update_td_error_mean_square,
 )
 
+# The per-step rules of sb3_lex.common.selection, and the return-level rule (LexDQN's multipliers set the weights)
+SELECTIONS = (*SELECTION_RULES, "lagrangian")
 # LexDQN's defaults (the best of benchmarks/lex_choice.py); the original study's rule is slack=0.01 alone
 DEFAULT_SLACK = 0.01
 DEFAULT_ABSOLUTE_SLACK = 0.0
@@ -35,11 +37,16 @@ class LexQNetwork(BinnedQNetwork):
     Each slack is one number for all objectives or a list with one per objective that has a preferred set (all
     but the last under ``"sequential"``, all under ``"intersection"``).
 
+    With ``selection="lagrangian"`` the greedy bins are instead the per-dimension argmax of ``sum_k w_k Q_k``, with
+    the weights ``w`` in the registered buffer ``objective_weights`` (set by LexDQN from its Lagrange multipliers,
+    saved with the network); the slacks are then unused.
+
     Takes the arguments of :class:`~sb3_lex.binned_dqn.policies.BinnedQNetwork`, plus:
 
     :param n_objectives: number K of objectives, in priority order
     :param slack: relative tolerance (>= 0), a fraction of ``|m|``
-    :param selection: ``"sequential"`` (default) or ``"intersection"`` (the original study's rule)
+    :param selection: ``"sequential"`` (default), ``"intersection"`` (the original study's rule) or
+        ``"lagrangian"`` (a weighted sum)
     :param absolute_slack: absolute tolerance (>= 0), in units of the objective's Q-values
     :param td_error_slack: tolerance (>= 0) in units of the objective's running RMS TD error
     :param td_error_decay: weight of the past in that running mean, in (0, 1): it averages over the last
@@ -67,14 +74,15 @@ class LexQNetwork(BinnedQNetwork):
     ) -> None:
         if isinstance(n_objectives, bool) or not isinstance(n_objectives, int) or n_objectives < 1:
             raise ValueError(f"n_objectives must be an int >= 1, got {n_objectives!r}")
-        if selection not in SELECTION_RULES:
-            raise ValueError(f"selection must be one of {SELECTION_RULES}, got {selection!r}")
+        if selection not in SELECTIONS:
+            raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
         if not 0.0 < td_error_decay < 1.0:
             raise ValueError(f"td_error_decay must lie in (0, 1), got {td_error_decay}")
-        # Checked and expanded to K floats each (the last unused under "sequential")
-        self.relative_slacks = per_objective_slacks("slack", slack, n_objectives, selection)
-        self.absolute_slacks = per_objective_slacks("absolute_slack", absolute_slack, n_objectives, selection)
-        self.td_error_slacks = per_objective_slacks("td_error_slack", td_error_slack, n_objectives, selection)
+        # Checked and expanded to K floats each (the last unused under "sequential"; all unused under "lagrangian")
+        slack_rule = "sequential" if selection == "lagrangian" else selection
+        self.relative_slacks = per_objective_slacks("slack", slack, n_objectives, slack_rule)
+        self.absolute_slacks = per_objective_slacks("absolute_slack", absolute_slack, n_objectives, slack_rule)
+        self.td_error_slacks = per_objective_slacks("td_error_slack", td_error_slack, n_objectives, slack_rule)
         # Read by q_shape while the parent builds the output layer
         self.n_objectives, self.selection = n_objectives, selection
         self.slack, self.absolute_slack, self.td_error_slack = slack, absolute_slack, td_error_slack
@@ -83,7 +91,9 @@ class LexQNetwork(BinnedQNetwork):
             observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images, bias,
             layer_norm, dueling=dueling,
         )
-        self.tracks_td_error = any(self.td_error_slacks)
+        self.tracks_td_error = any(self.td_error_slacks) and selection != "lagrangian"
+        if selection == "lagrangian":
+            self.register_buffer("objective_weights", th.ones(n_objectives))
         if self.tracks_td_error:
             self.register_buffer("td_error_mean_square", th.zeros(n_objectives))
             self.register_buffer("td_error_updates", th.zeros(()))
@@ -127,6 +137,11 @@ class LexQNetwork(BinnedQNetwork):
         :param q_values: ``(batch, K, D, n_bins)``
         :return: the chosen bins ``(batch, D)`` and the preferred sets
         """
+        if self.selection == "lagrangian":
+            weighted = th.einsum("k,bkdn->bdn", self.objective_weights, q_values)
+            # forward() padded missing bins with -inf: keep them out even where a weight is 0
+            weighted = weighted.masked_fill(q_values[:, 0].isneginf(), -th.inf)
+            return LexicographicChoice(weighted.argmax(dim=-1), [])
         # forward() already padded missing bins with -inf, which no preferred set or argmax picks
         return lexicographic_selection(q_values, self.relative_slacks, self.selection, None, self.effective_absolute_slacks)
 

@@ -1,0 +1,180 @@
+"""
+LexDQN's return-level rule, ``selection="lagrangian"``: the multipliers' update (direction, clamp, warm-up, the
+tracked best), the weighted choice and its Double-DQN target, the state through save/load, the logs, bad
+options, and learning the lexicographic optimum where the weighted sum's optimum differs.
+"""
+
+import numpy as np
+import pytest
+import torch as th
+from tbparse import SummaryReader
+
+from sb3_lex import LexDQN
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LEX_TIES_TABLE, LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.lex_dqn.lagrangian import LagrangianState, first_order_weights, update_lagrangian
+
+SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
+NO_TOLERANCE = dict(relative=[0.0, 0.0], absolute=[0.0, 0.0], noise=[0.0, 0.0])
+
+
+def _warmed_up(returns: list[list[float]], smoothing: float = 0.5, **kwargs) -> LagrangianState:
+    state = LagrangianState(2)
+    for episode_return in returns:
+        update_lagrangian(state, episode_return, smoothing=smoothing, **{**NO_TOLERANCE, **kwargs})
+    return state
+
+
+def test_first_order_weights():
+    # w_k = beta_k + mu_k * sum_{j>k} beta_j; the last multiplier has no constraint
+    np.testing.assert_allclose(first_order_weights([1.0, 2.0, 3.0], [0.5, 2.0, 9.0]), [1 + 0.5 * 5, 2 + 2 * 3, 3])
+    np.testing.assert_allclose(first_order_weights([0.2, 1.0, 1.0], [0.0, 0.0, 0.0]), [0.2, 1.0, 1.0])
+
+
+def test_multipliers_wait_for_the_warm_up():
+    state = _warmed_up([[5.0, 0.0]], smoothing=0.5)  # 1 / (1 - 0.5) = 2 episodes of warm-up
+    assert state.episodes == 1 and np.isnan(state.best[0]) and state.multipliers[0] == 0.0
+    update_lagrangian(state, [5.0, 0.0], smoothing=0.5, **NO_TOLERANCE)
+    assert state.best[0] == 5.0 and state.multipliers[0] == 0.0  # it holds: J = Jhat
+
+
+def test_a_violated_constraint_raises_its_multiplier_and_a_held_one_lowers_it():
+    state = _warmed_up([[4.0, 0.0], [4.0, 0.0]])
+    pid = (0.0, 0.5, 0.0)
+    update_lagrangian(state, [0.0, 3.0], pid=pid, smoothing=0.5, **NO_TOLERANCE)  # J drops to 2 < Jhat = 4
+    assert state.mean_return[0] == 2.0 and state.best[0] == 4.0 and not state.holds[0]
+    # error = (4 - 2) / unit: the unit is the larger of the smoothed |return| (2) and the spread, sqrt(0.5 * 4^2)
+    unit = np.sqrt(8.0)
+    assert state.scale[0] == 2.0 and state.variance[0] == 8.0
+    assert state.integral[0] == pytest.approx(0.5 * 2 / unit) and state.multipliers[0] == pytest.approx(0.5 * 2 / unit)
+    raised = state.multipliers[0]
+    for _ in range(3):
+        update_lagrangian(state, [4.0, 0.0], [0.5, 0], [0, 0], [0, 0], pid=pid, relax=1.0, smoothing=0.5)
+    assert state.holds[0] and 0.0 <= state.multipliers[0] < raised
+
+
+def test_the_integral_falls_relax_times_slower_and_never_below_zero():
+    fast = _warmed_up([[4.0, 0.0]] * 2 + [[0.0, 0.0]])
+    slow = _warmed_up([[4.0, 0.0]] * 2 + [[0.0, 0.0]])
+    assert fast.integral[0] > 0
+    for state, relax in ((fast, 1.0), (slow, 0.1)):
+        update_lagrangian(state, [8.0, 0.0], pid=(0.0, 0.05, 0.0), relax=relax, smoothing=0.5, relative=[0.2, 0],
+                          absolute=[0, 0], noise=[0, 0])  # fmt: skip
+    assert 0 < fast.integral[0] < slow.integral[0]
+    for _ in range(200):
+        update_lagrangian(fast, [8.0, 0.0], relax=1.0, smoothing=0.5, relative=[0.9, 0], absolute=[0, 0], noise=[0, 0])
+    assert fast.integral[0] == 0.0 and fast.multipliers[0] == 0.0  # clamped
+
+
+def test_the_best_is_tracked_only_while_the_constraints_above_hold():
+    state = LagrangianState(3)
+    tolerances = dict(relative=[0.0] * 3, absolute=[0.5] * 3, noise=[0.0] * 3)
+    for episode_return in ([5.0, 1.0, 0.0], [5.0, 1.0, 0.0]):
+        update_lagrangian(state, episode_return, smoothing=0.5, **tolerances)
+    # Objective 1 falls far below its bound while objective 2 rises: objective 2's best waits for objective 1
+    update_lagrangian(state, [0.0, 9.0, 0.0], smoothing=0.5, **tolerances)
+    assert not state.holds[0] and state.mean_return[1] == 5.0 and state.best[1] == 1.0
+    for _ in range(10):
+        update_lagrangian(state, [5.0, 9.0, 0.0], smoothing=0.5, **tolerances)
+    assert state.holds[0] and state.best[1] > 8.9
+
+
+def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
+    state = _warmed_up([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0], [10.0, 0.0]])
+    assert state.standard_error()[0] > 0
+    quiet, noisy = state.bounds([0, 0], [0, 0], [0, 0]), state.bounds([0, 0], [0, 0], [2, 0])
+    assert noisy[0] == pytest.approx(quiet[0] - 2 * state.standard_error()[0]) and np.isnan(quiet[1])
+
+
+def test_the_weighted_choice_and_its_double_dqn_target():
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", **SMALL)
+    # Objective 1 prefers bin 1 by 0.1, objective 2 prefers bin 2 by 1: the choice switches at w_1 = 10 w_2
+    q_values = th.tensor([[[[0.0, 1.0, 0.9, 0, 0]] * 2, [[0.0, 0.0, 1.0, 0, 0]] * 2]])  # (1, K=2, D=2, 5)
+    assert model.objective_weights().tolist() == [1.0, 1.0]
+    for multiplier, bins in ((0.0, 2), (8.9, 2), (9.1, 1)):
+        model.lagrangian_state.multipliers[:] = [multiplier, 0.0]  # w = (1 + mu * 1, 1)
+        model._apply_objective_weights()
+        assert model.q_net.choose(q_values).bins.tolist() == [[bins, bins]] == model._next_bins(q_values).tolist()
+    assert model.policy.predict(np.zeros(5, np.float32), deterministic=True)[0].shape == (2,)
+
+
+def test_state_logs_and_save_load(tmp_path):
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_base_weights=[1.0, 0.5],
+                   tensorboard_log=str(tmp_path / "tb"), seed=0, **SMALL)  # fmt: skip
+    model.learn(400)
+    state = model.lagrangian_state
+    assert state.episodes == 80 and not np.isnan(state.best[0])
+    state.multipliers[0] = 0.7  # as if a constraint had been violated
+    model._apply_objective_weights()
+    model.save(tmp_path / "lag.zip")
+    loaded = LexDQN.load(tmp_path / "lag.zip", env=model.get_env())
+    assert loaded.lagrangian_state is not state
+    for name in ("mean_return", "best", "integral", "multipliers", "variance", "scale"):
+        np.testing.assert_array_equal(getattr(loaded.lagrangian_state, name), getattr(state, name))
+    np.testing.assert_allclose(loaded.objective_weights(), [1.0 + 0.7 * 0.5, 0.5])
+    np.testing.assert_allclose(loaded.q_net.objective_weights.numpy(), [1.35, 0.5])
+    obs = np.stack([model.observation_space.sample() for _ in range(16)])
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    loaded.learn(50, reset_num_timesteps=False)
+    assert loaded.lagrangian_state.episodes == 90
+
+    scalars = SummaryReader(str(tmp_path / "tb")).scalars
+    tags = set(scalars["tag"])
+    assert {"train/lagrange_obj1", "rollout/weight_obj1", "rollout/weight_obj2", "rollout/constraint_obj1",
+            "rollout/bound_obj1", "rollout/return_obj1"} <= tags  # fmt: skip
+    assert "train/lagrange_obj2" not in tags  # the last objective has no constraint
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(lagrangian_tolerance=-0.1), "lagrangian_tolerance must be a finite number >= 0"),
+        (dict(lagrangian_tolerance=[0.1, 0.1]), "lagrangian_tolerance has 2 values, but 2 objectives"),
+        (dict(lagrangian_absolute_tolerance=float("inf")), "lagrangian_absolute_tolerance must be a finite"),
+        (dict(lagrangian_noise_tolerance="2"), "lagrangian_noise_tolerance must be a finite number"),
+        (dict(lagrangian_base_weights=[1.0, 2.0, 3.0]), "lagrangian_base_weights has 3 values, but there are 2"),
+        (dict(lagrangian_base_weights=0.0), "lagrangian_base_weights must not all be 0"),
+        (dict(lagrangian_base_weights=-1.0), "lagrangian_base_weights must be a finite number >= 0"),
+        (dict(lagrangian_pid=(1.0, 0.1)), r"lagrangian_pid must be three finite gains >= 0 \(kp, ki, kd\), got \(1.0, 0.1\)"),
+        (dict(lagrangian_pid=(1.0, -0.1, 0.0)), "lagrangian_pid must be three finite gains"),
+        (dict(lagrangian_relax=0.0), r"lagrangian_relax must lie in \(0, 1\], got 0.0"),
+        (dict(lagrangian_smoothing=1.0), r"lagrangian_smoothing must lie in \[0, 1\), got 1.0"),
+        (dict(selection="weighted"), "selection must be one of"),
+    ],
+)
+def test_bad_options(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LexDQN("MlpPolicy", LexChoiceEnv(), **{"selection": "lagrangian", **kwargs}, **SMALL)
+
+
+def test_other_rules_have_no_multipliers():
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), **SMALL)
+    assert model.lagrangian_state is None and "q_net.objective_weights" not in model.policy.state_dict()
+    with pytest.raises(ValueError, match="needs selection='lagrangian', got selection='sequential'"):
+        model.objective_weights()
+
+
+# With ties the defaults (5% + 2 standard errors) admit what they promise: a policy within 5% of objective 1's best,
+# here a mix at the switching weight (0.53 and 0.49 of the choices optimal on seeds 0 and 1, benchmarks/RESULTS.md);
+# the exact optimum needs a tighter tolerance
+TIGHT = dict(lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0)
+
+
+@pytest.mark.parametrize(
+    "table, tolerances", [(None, {}), (LEX_TIES_TABLE, TIGHT)], ids=["lex_choice", "three_objectives_with_ties"]
+)
+def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, tolerances, one_thread):
+    """
+    The base weights (1 for every objective) make the agent start on the sum, whose optimum is bin 2 on both
+    tables (a random agent picks the lexicographic bin 1/5 of the time); the constraint on objective 1 (and, with
+    ties, objective 2) must move the weights to the lexicographic optimum, bin 1.
+    """
+    shares = []
+    for seed in range(3):
+        env = LexChoiceEnv(table=table)
+        model = LexDQN("MlpPolicy", env, selection="lagrangian", seed=seed, **tolerances, **LEX_CHOICE_HYPERPARAMS)
+        model.learn(5000)
+        shares.append(evaluate_lex_choice(model, table=table)[0])
+        weighted_sum_optimum = (env.table * model.objective_weights()).sum(axis=1).argmax()
+        assert weighted_sum_optimum == env.lexicographic_bins[0] or shares[-1] < 0.95
+        assert (env.table.sum(axis=1).argmax(), env.lexicographic_bins[0]) == (2, 1)
+    assert sum(share > 0.95 for share in shares) >= 2, shares
