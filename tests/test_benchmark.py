@@ -163,12 +163,30 @@ def test_output_holding_other_runs_is_refused(tmp_path: Path, tiny_grid: Path, c
 
 
 def test_resume_checkpoint_is_the_newest_complete_one(tmp_path: Path) -> None:
+    import pickle
+
+    from sb3_lex.benchmark.execute import choose_checkpoint
+
     assert resume_checkpoint(tmp_path) is None
-    for steps in (100, 200):
+    for steps in (100, 200, 300, 400):
         with zipfile.ZipFile(tmp_path / f"rl_model_{steps}_steps.zip", "w") as archive:
             archive.writestr("data", "{}")
-    (tmp_path / "rl_model_300_steps.zip").write_bytes(b"PK\x03\x04 cut short")  # not written by the atomic callback
-    assert resume_checkpoint(tmp_path) == (tmp_path / "rl_model_200_steps.zip", 200)
+        for kind in ("replay_buffer", "resume_state"):
+            (tmp_path / f"rl_model_{kind}_{steps}_steps.pkl").write_bytes(pickle.dumps({"steps": steps}))
+    (tmp_path / "rl_model_replay_buffer_100_steps.pkl").unlink()  # pruned: an older checkpoint keeps its zip only
+    (tmp_path / "rl_model_300_steps.zip").write_bytes(b"PK\x03\x04 cut short")  # damaged after it was written
+    cut = tmp_path / "rl_model_resume_state_400_steps.pkl"
+    cut.write_bytes(cut.read_bytes()[:-3])
+    choice = choose_checkpoint(tmp_path)
+    assert choice.checkpoint == (tmp_path / "rl_model_200_steps.zip", 200) == resume_checkpoint(tmp_path)
+    (newest, why_newest), (third, why_third) = choice.rejected
+    assert newest.name == "rl_model_400_steps.zip" and "resume state rl_model_resume_state_400_steps.pkl is cut" in why_newest
+    assert third.name == "rl_model_300_steps.zip" and "rl_model_300_steps.zip is not a readable zip archive" in why_third
+    for path in tmp_path.glob("rl_model_*_steps.zip"):
+        if path.name != "rl_model_100_steps.zip":
+            path.unlink()
+    assert resume_checkpoint(tmp_path) is None  # no replay buffer: not the run that was never killed
+    assert "replay buffer rl_model_replay_buffer_100_steps.pkl was not kept" in choose_checkpoint(tmp_path).rejected[0][1]
 
 
 # --- real runs (subprocesses, LexChoice-v0, a few hundred steps) ------------------------------------------------------
@@ -199,36 +217,157 @@ def test_pool_of_two_workers_reports_a_crash_and_retries_only_it(tmp_path: Path,
     assert {name: (output / name / "benchmark" / "log.txt").read_text() for name in logs} == logs
 
 
-def test_killed_benchmark_resumes_from_checkpoints_and_skips_finished_runs(tmp_path: Path, tiny_grid: Path) -> None:
-    output = tmp_path / "runs"
-    args = [str(tiny_grid), "--points", "lex", "--timesteps", "900", "--checkpoint-every", "200", "-o", str(output)]
+KILLED_ARGS = ("--points", "lex", "--timesteps", "900", "--checkpoint-every", "200")
+# The tiny grid with the per-episode curves (episode/..., their running means): a resumed run must continue them too
+KILLED_GRID = TINY_GRID.replace(
+    "    policy_kwargs: {net_arch: [16]}\n",
+    "    policy_kwargs: {net_arch: [16]}\n    callback:\n      - sb3_lex.common.callbacks.RewardComponentsCallback\n",
+)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_lex_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The run lex_16__s0 of the tiny grid, trained without interruption: what a killed and resumed run must equal."""
+    folder = tmp_path_factory.mktemp("uninterrupted")
+    (folder / "grid.yml").write_text(KILLED_GRID)
+    result = _benchmark(str(folder / "grid.yml"), *KILLED_ARGS, "-o", str(folder / "runs"), "--no-report")
+    assert result.returncode == 0, result.stdout + result.stderr
+    return folder / "runs" / "lex_16__s0"
+
+
+def _kill_after_checkpoint(args: list[str], run_folder: Path, steps: int) -> tuple[Path, int]:
+    """Start a benchmark, SIGKILL it (the runner and its training process) just after the checkpoint at ``steps``."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     command = [sys.executable, "-m", "sb3_lex", "benchmark", *args, "--no-report", "--progress-every", "5"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
-    run_folder = output / "lex_16__s0"
     deadline = time.monotonic() + 300
-    while not list(run_folder.glob("rl_model_*_steps.zip")) and time.monotonic() < deadline and process.poll() is None:
-        time.sleep(0.2)
-    os.killpg(process.pid, signal.SIGKILL)  # the whole benchmark: the runner and its training process
+    while not (run_folder / f"rl_model_{steps}_steps.zip").exists() and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.3)  # the killed attempt logs a little past its checkpoint
+    os.killpg(process.pid, signal.SIGKILL)
     process.wait()
     checkpoint = resume_checkpoint(run_folder)
-    assert checkpoint is not None and 200 <= checkpoint[1] < 900, "killed before a checkpoint or after the end"
+    assert checkpoint is not None and steps <= checkpoint[1] < 900, "killed before the checkpoint or after the end"
+    return checkpoint
+
+
+def _assert_same_run(expected: Path, folder: Path) -> None:
+    """Every curve (but the wall-clock ones), every Monitor episode and every test episode are the same."""
+    import numpy as np
+
+    from sb3_lex.analysis.load import load_run
+
+    runs = [load_run(path) for path in (expected, folder)]
+    tags = [sorted(tag for tag in run.scalars if not tag.startswith("time/")) for run in runs]
+    assert tags[0] == tags[1] and "episode/reward" in tags[0]
+    for tag in tags[0]:
+        np.testing.assert_array_equal(runs[1].scalars[tag].steps, runs[0].scalars[tag].steps, err_msg=tag)
+        np.testing.assert_array_equal(runs[1].scalars[tag].values, runs[0].scalars[tag].values, err_msg=tag)
+    assert len(runs[1].scalars["episode/reward"].steps) == 900 // 5  # LexChoice-v0's episodes last 5 steps
+    monitors = [(path / "0.monitor.csv").read_text().splitlines()[1:] for path in (expected, folder)]
+    assert [line.split(",")[:2] for line in monitors[1]] == [line.split(",")[:2] for line in monitors[0]]  # r, l
+    assert len(monitors[1]) == 1 + 900 // 5
+    assert (folder / "test_phase" / "episodes.csv").read_text() == (expected / "test_phase" / "episodes.csv").read_text()
+
+
+def test_killed_benchmark_resumes_from_checkpoints_and_skips_finished_runs(
+    tmp_path: Path, tiny_grid: Path, uninterrupted_lex_run: Path
+) -> None:
+    output = tmp_path / "runs"
+    tiny_grid.write_text(KILLED_GRID)
+    args = [str(tiny_grid), *KILLED_ARGS, "-o", str(output)]
+    run_folder = output / "lex_16__s0"
+    checkpoint = _kill_after_checkpoint(args, run_folder, 200)
     assert _state(output, "lex_16__s0")["status"] == "running"
 
     resumed = _benchmark(*args, "--no-report")
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     state = _state(output, "lex_16__s0")
-    assert state["status"] == "done" and state["attempts"] == 2
+    assert state["status"] == "done" and state["attempts"] == 2 and state["problems"] == []
     assert state["history"][-1]["what"] == f"resume from step {checkpoint[1]}"
     record = json.loads((run_folder / "run.json").read_text())
-    assert record["continued_at"] == checkpoint[1]  # lost: at most the steps after the last checkpoint
+    assert record["continued_at"] == checkpoint[1]
     assert _num_timesteps(run_folder / "LexChoice-v0.zip") == 900
     # one TensorBoard run folder: the curve continues in place
     assert len({path.parent for path in run_folder.rglob("events.out.tfevents*") if "test_phase" not in path.parts}) == 1
+    # what the killed attempt logged after its checkpoint is gone: the run is the one that was never killed
+    _assert_same_run(uninterrupted_lex_run, run_folder)
 
     again = _benchmark(*args, "--no-report")
     assert again.returncode == 0 and "1 done already (skipped), 0 to run" in again.stdout
     assert _state(output, "lex_16__s0")["attempts"] == 2
+
+
+def test_a_damaged_newest_checkpoint_is_named_and_the_one_before_it_resumed(
+    tmp_path: Path, tiny_grid: Path, uninterrupted_lex_run: Path
+) -> None:
+    output = tmp_path / "runs"
+    tiny_grid.write_text(KILLED_GRID)
+    args = [str(tiny_grid), *KILLED_ARGS, "-o", str(output)]
+    run_folder = output / "lex_16__s0"
+    newest, steps = _kill_after_checkpoint(args, run_folder, 400)
+    newest.write_bytes(newest.read_bytes()[:100])  # truncated: a half-copied file, a full disk
+
+    resumed = _benchmark(*args, "--report-args", REPORT_ARGS)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    fallback = f"rl_model_{steps - 200}_steps.zip"
+    message = f"{newest.name} is not a readable zip archive"
+    assert f"lex_16__s0: {message}" in resumed.stdout and f"resumed from {fallback} (step {steps - 200})" in resumed.stdout
+    state = _state(output, "lex_16__s0")
+    assert state["history"][-1]["what"] == f"resume from step {steps - 200}"
+    (problem,) = state["problems"]
+    assert problem["file"] == str(newest) and message in problem["why"] and fallback in problem["action"]
+    assert message in (run_folder / "benchmark" / "log.txt").read_text()
+    assert "## Problems" in (output / "summary.md").read_text() and message in (output / "summary.md").read_text()
+    assert json.loads((output / "summary.json").read_text())["runs"][0]["problems"] == [problem]
+    problems = (output / "report" / "tables" / "problems.csv").read_text()
+    assert "damaged checkpoint" in problems and message in problems
+    # resumed from the checkpoint before it, with that checkpoint's own replay buffer and resume state
+    _assert_same_run(uninterrupted_lex_run, run_folder)
+
+
+def test_a_folder_made_with_another_grid_is_refused_before_anything_is_written(
+    tmp_path: Path, tiny_grid: Path, capsys
+) -> None:
+    import shutil
+
+    from sb3_lex.benchmark.runner import check_identities
+
+    output = tmp_path / "runs"
+    for run in expand(tiny_grid, [0]):  # the folder of a finished benchmark of the tiny grid (nothing trained here)
+        RunFolder(output / run.name).write_identity(run.identity())
+    shutil.copyfile(tiny_grid, output / "grid.yml")
+    (output / "summary.md").write_text("# Benchmark summary\n")
+    (output / "report").mkdir()
+    (output / "report" / "report.html").write_text("<html></html>")
+    files = {path: path.read_bytes() for path in output.rglob("*") if path.is_file()}
+    renamed = tmp_path / "renamed.yml"
+    renamed.write_text(TINY_GRID.replace("  scalar:", "  scalar2:"))
+    for points in ([], ["--points", "scalar2"]):  # the renamed point alone too: the folder is still another grid's
+        assert benchmark_main([str(renamed), *points, "-o", str(output)]) == 2
+        error = capsys.readouterr().err
+        assert "was made with another grid" in error and "its point 'scalar' is not in" in error
+    assert {path: path.read_bytes() for path in output.rglob("*") if path.is_file()} == files
+    # without the grid's copy, the run folders' identities refuse it
+    (output / "grid.yml").unlink()
+    assert benchmark_main([str(renamed), "-o", str(output)]) == 2
+    assert "scalar__s0 (its point 'scalar' is not in the grid)" in capsys.readouterr().err
+    shutil.copyfile(tiny_grid, output / "grid.yml")
+
+    def expand_grid(grid: Path, seeds: list[int]) -> list:
+        return expand(grid, seeds)
+
+    changed = tmp_path / "changed.yml"
+    changed.write_text(TINY_GRID.replace("learning_rate: !!float 1e-3", "learning_rate: !!float 2e-3"))
+    with pytest.raises(BenchmarkError, match=r"defines 'scalar' \(differs in hyperparams\)"):
+        check_identities(expand(changed, [0], points="lex"), output, expand_grid)
+    extended = tmp_path / "extended.yml"  # a grid may add points to the folder's
+    extended.write_text(TINY_GRID + "  more:\n    algo: binned_dqn\n    hyperparams: {gamma: 0.9}\n")
+    check_identities(expand(extended, [0, 1]), output, expand_grid)
+    (output / "other__s0" / "benchmark").mkdir(parents=True)  # a run of another benchmark, whatever the grid says
+    RunFolder(output / "other__s0").write_identity({"point": "other", "seed": 0})
+    with pytest.raises(BenchmarkError, match=r"other__s0 \(its point 'other' is not in the grid\)"):
+        check_identities(expand(extended, [0]), output, expand_grid)
 
 
 def test_ray_executor_runs_the_grid_and_writes_the_report(tmp_path: Path, tiny_grid: Path) -> None:

@@ -192,7 +192,8 @@ def test_checkpoints_are_complete_pruned_and_found(tmp_path, one_thread):
     model.learn(552, callback=callback)
     names = sorted(os.listdir(tmp_path))
     zips = [f"model_{step}_steps.zip" for step in (100, 200, 300, 400, 500, 552)]  # and one at the end
-    buffers = [f"model_replay_buffer_{step}_steps.pkl" for step in (500, 552)]
+    # the two newest checkpoints keep their replay buffer and resume state
+    buffers = [f"model_{kind}_{step}_steps.pkl" for step in (500, 552) for kind in ("replay_buffer", "resume_state")]
     assert names == sorted(zips + buffers)
     # a checkpoint being written (temporary files) is not a checkpoint
     (tmp_path / "model_600_steps.zip.tmp").write_bytes(b"partial")
@@ -200,6 +201,7 @@ def test_checkpoints_are_complete_pruned_and_found(tmp_path, one_thread):
     checkpoint = latest_checkpoint(tmp_path)
     assert checkpoint.num_timesteps == 552 and checkpoint.model_path.name == "model_552_steps.zip"
     assert checkpoint.replay_buffer_path.name == "model_replay_buffer_552_steps.pkl" and checkpoint.vecnormalize_path is None
+    assert checkpoint.resume_state_path.name == "model_resume_state_552_steps.pkl"
     assert latest_checkpoint(tmp_path.parent) is None
     with pytest.raises(ValueError, match="save_freq must be an int >= 1, got 0"):
         ResumableCheckpointCallback(save_freq=0, save_path=str(tmp_path))

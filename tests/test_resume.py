@@ -136,10 +136,76 @@ def test_episodic_epsilon_vecnormalize_and_evaluations_continue(tmp_path, one_th
     assert model.exploration_rate == pytest.approx(0.9 * 0.99 ** (120 - 10))
     statistics = model.get_vec_normalize_env().obs_rms
     assert statistics.count > saved_statistics.count + 350  # continued from the saved statistics, not from zero
-    # evaluations: the one made before the checkpoint is kept, the one after it (lost with the kill) is dropped
-    assert np.load(tmp_path / "evaluations.npz")["timesteps"].tolist() == [150, 350, 500]
+    # evaluations: the one made before the checkpoint is kept, the one after it (lost with the kill) is dropped, and
+    # the resumed run evaluates at the steps of the uninterrupted run (every 150 steps)
+    assert np.load(tmp_path / "evaluations.npz")["timesteps"].tolist() == [150, 300, 450, 600]
 
     with pytest.raises(ValueError, match="total_timesteps=600 but the model has already made 600 steps"):
         resume_learning(model, 600)
     with pytest.raises(FileNotFoundError, match="No checkpoint"):
         load_checkpoint(tmp_path / "nowhere", LexDQN, training_env())
+
+
+# Trains with a checkpoint every 100 steps and SIGKILLs itself while writing the one at KILL_AT: after its replay
+# buffer and resume state, before its zip (the model is saved last)
+KILLED_WHILE_WRITING = textwrap.dedent(
+    f"""
+    import os, signal, sys
+    import torch as th
+    from stable_baselines3.common.monitor import Monitor
+    from sb3_lex import LexDQN
+    from sb3_lex.common.callbacks import RewardComponentsCallback
+    from sb3_lex.common.checkpoints import ResumableCheckpointCallback
+    from sb3_lex.common.envs import LexChoiceEnv
+
+    th.set_num_threads(1)
+    folder, kill_at = sys.argv[1], int(sys.argv[2])
+
+    class KilledWhileWriting(ResumableCheckpointCallback):
+        def save_checkpoint(self):
+            if self.num_timesteps == kill_at:
+                self.model.save = lambda path: os.kill(os.getpid(), signal.SIGKILL)
+            return super().save_checkpoint()
+
+    model = LexDQN("MlpPolicy", Monitor(LexChoiceEnv()), tensorboard_log=folder, **{SETTINGS!r})
+    checkpoints = KilledWhileWriting(save_freq=100, save_path=folder + "/checkpoints")
+    model.learn({TOTAL}, callback=[RewardComponentsCallback(), checkpoints], log_interval=4)
+    """
+)
+
+
+def test_a_run_killed_while_writing_a_checkpoint_resumes_as_the_run_never_killed(tmp_path, one_thread):
+    from stable_baselines3.common.monitor import Monitor
+
+    from sb3_lex.analysis.load import load_run, read_event_file
+    from sb3_lex.common.callbacks import RewardComponentsCallback
+
+    # the run that was never killed
+    expected = LexDQN("MlpPolicy", Monitor(LexChoiceEnv()), tensorboard_log=str(tmp_path / "expected"), **SETTINGS)
+    checkpoints = ResumableCheckpointCallback(save_freq=100, save_path=str(tmp_path / "expected" / "checkpoints"))
+    expected.learn(TOTAL, callback=[RewardComponentsCallback(), checkpoints], log_interval=4)
+
+    folder = tmp_path / "killed"
+    environment = {**os.environ, "OMP_NUM_THREADS": "1"}
+    completed = subprocess.run([sys.executable, "-c", KILLED_WHILE_WRITING, str(folder), "400"], env=environment,
+                               timeout=300)  # fmt: skip
+    assert completed.returncode == -signal.SIGKILL
+    written = sorted(path.name for path in (folder / "checkpoints").iterdir())
+    assert "model_replay_buffer_400_steps.pkl" in written and "model_400_steps.zip" not in written  # half-written
+    checkpoint = latest_checkpoint(folder)
+    assert checkpoint.num_timesteps == 300  # the newest complete one, with its own replay buffer and resume state
+    assert checkpoint.replay_buffer_path is not None and checkpoint.resume_state_path is not None
+    (events,) = (folder / "LexDQN_1").glob("events.out.tfevents*")
+    assert read_event_file(events).scalars["episode/reward"].steps.max() == 400  # flushed with the checkpoint
+
+    model = load_checkpoint(checkpoint, LexDQN, DummyVecEnv([lambda: Monitor(LexChoiceEnv())]))
+    resume_learning(model, TOTAL, callback=[RewardComponentsCallback()], log_interval=4)
+    assert read_event_file(events).scalars["episode/reward"].steps.max() == 300  # cut at the checkpoint
+    runs = [load_run(path) for path in (tmp_path / "expected", folder)]
+    assert [problem.kind for problem in runs[1].problems] == ["no params"]  # no damaged file, nothing purged
+    tags = sorted(tag for tag in runs[0].scalars if not tag.startswith("time/"))
+    assert tags == sorted(tag for tag in runs[1].scalars if not tag.startswith("time/")) and "episode/loss_obj1" in tags
+    for tag in tags:  # every curve: the same steps and values, the episode counts and running means included
+        np.testing.assert_array_equal(runs[1].scalars[tag].steps, runs[0].scalars[tag].steps, err_msg=tag)
+        np.testing.assert_array_equal(runs[1].scalars[tag].values, runs[0].scalars[tag].values, err_msg=tag)
+    assert len(runs[1].scalars["episode/reward"].steps) == TOTAL // 5

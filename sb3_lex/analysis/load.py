@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import struct
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -30,6 +29,9 @@ import numpy as np
 import pandas as pd
 
 from sb3_lex.analysis.tags import RunTags, UnsafeFileError, load_params_file, parse_label, tags_from_record
+from sb3_lex.common.event_files import EVENT_FILE_MARK, session_start_steps
+from sb3_lex.common.event_files import first_bad_record as _first_bad_record
+from sb3_lex.common.event_files import frame_records as _frame_records
 
 __all__ = [
     "Curve",
@@ -45,13 +47,9 @@ __all__ = [
 
 RUN_RECORD = "run.json"
 TEST_PHASE = "test_phase"
-EVENT_FILE_MARK = "tfevents"
 #: Names of params files: the study's ``.params`` (or ``<name>.params``) and the package's params.{json,yml,yaml}
 PARAMS_NAMES = ("params.json", "params.yml", "params.yaml", ".params")
 READERS = ("fast", "tbparse")
-# Records above this size (images, graphs, histograms) are parsed without a CRC check: checking them costs more
-# than the scalars the report reads, and a corrupt one still fails to parse
-_CRC_MAX_RECORD = 4096
 
 Severity = Literal["skipped", "trimmed", "note"]
 
@@ -90,12 +88,15 @@ class EventFileContents:
     :param hparams: the TensorBoard HParams (session start info), empty when none
     :param n_records: records read (the file-version record included)
     :param problem: what was wrong with the file, if anything
+    :param session_starts: the steps of its ``SessionLog.START`` records (``SummaryWriter(purge_step=...)``, a
+        resumed run): TensorBoard drops what the earlier files of the folder hold at those steps or later
     """
 
     scalars: dict[str, Curve]
     hparams: dict[str, Any]
     n_records: int
     problem: LoadProblem | None = None
+    session_starts: list[int] = field(default_factory=list)
 
 
 @dataclass
@@ -154,94 +155,6 @@ class LoadResult:
     problems: list[LoadProblem]
 
 
-# --- CRC-32C (Castagnoli), as TFRecord uses it, vectorised over records ---------------------------------------------
-
-
-def _crc_table() -> np.ndarray:
-    table = np.arange(256, dtype=np.uint32)
-    for _ in range(8):
-        table = np.where(table & 1, (table >> 1) ^ np.uint32(0x82F63B78), table >> 1).astype(np.uint32)
-    return table
-
-
-_CRC_TABLE = _crc_table()
-
-
-def _crc32c_many(buffer: np.ndarray, offsets: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """CRC-32C of ``buffer[offsets[i] : offsets[i] + lengths[i]]`` for every i, one byte position at a time."""
-    count = len(offsets)
-    if count == 0:
-        return np.zeros(0, dtype=np.uint32)
-    order = np.argsort(-lengths, kind="stable")
-    sorted_offsets, sorted_lengths = offsets[order], lengths[order]
-    negated = -sorted_lengths  # ascending, for searchsorted
-    crc = np.full(count, 0xFFFFFFFF, dtype=np.uint32)
-    for position in range(int(sorted_lengths[0])):
-        active = int(np.searchsorted(negated, -position, side="left"))  # records longer than `position`
-        current = crc[:active]
-        byte = buffer[sorted_offsets[:active] + position]
-        crc[:active] = _CRC_TABLE[(current ^ byte) & 0xFF] ^ (current >> 8)
-    crc ^= np.uint32(0xFFFFFFFF)
-    result = np.empty_like(crc)
-    result[order] = crc
-    return result
-
-
-def _masked(crc: np.ndarray) -> np.ndarray:
-    crc = crc.astype(np.uint64)
-    return ((((crc >> 15) | (crc << 17)) & 0xFFFFFFFF) + 0xA282EAD8) & 0xFFFFFFFF
-
-
-def _frame_records(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, str | None]:
-    """
-    Walk the TFRecord framing (8-byte length, 4-byte masked CRC of it, payload, 4-byte masked CRC of it).
-
-    :return: record header offsets, payload offsets, payload lengths, and None or ``"truncated"`` when the last
-        record runs past the end of the file
-    """
-    headers, offsets, lengths = [], [], []
-    position, size = 0, len(data)
-    tail = None
-    while position < size:
-        if position + 12 > size:
-            tail = "truncated"
-            break
-        (length,) = struct.unpack_from("<Q", data, position)
-        end = position + 12 + length + 4
-        if end > size:
-            tail = "truncated"
-            headers.append(position)  # its header CRC tells a garbage length (corrupt) from a cut file (truncated)
-            offsets.append(-1)
-            lengths.append(0)
-            break
-        headers.append(position)
-        offsets.append(position + 12)
-        lengths.append(length)
-        position = end
-    return np.array(headers, dtype=np.int64), np.array(offsets, dtype=np.int64), np.array(lengths, dtype=np.int64), tail
-
-
-def _first_bad_record(data: bytes, headers: np.ndarray, offsets: np.ndarray, lengths: np.ndarray) -> tuple[int, str]:
-    """Index of the first record whose header or payload CRC fails (len(headers) when none), and which failed."""
-    buffer = np.frombuffer(data, dtype=np.uint8)
-    stored_header = np.array([struct.unpack_from("<I", data, h + 8)[0] for h in headers], dtype=np.uint64)
-    header_ok = _masked(_crc32c_many(buffer, headers, np.full(len(headers), 8, dtype=np.int64))) == stored_header
-    complete = offsets >= 0
-    checked = complete & (lengths <= _CRC_MAX_RECORD)
-    payload_ok = np.ones(len(headers), dtype=bool)
-    if checked.any():
-        idx = np.flatnonzero(checked)
-        stored = np.array([struct.unpack_from("<I", data, offsets[i] + lengths[i])[0] for i in idx], dtype=np.uint64)
-        payload_ok[idx] = _masked(_crc32c_many(buffer, offsets[idx], lengths[idx])) == stored
-    bad_header = np.flatnonzero(~header_ok)
-    bad_payload = np.flatnonzero(~payload_ok)
-    first_header = int(bad_header[0]) if len(bad_header) else len(headers)
-    first_payload = int(bad_payload[0]) if len(bad_payload) else len(headers)
-    if first_header <= first_payload:
-        return first_header, "length"
-    return first_payload, "data"
-
-
 def _scalar_from_value(value: Any) -> float | None:
     kind = value.WhichOneof("value")
     if kind == "simple_value":
@@ -280,9 +193,16 @@ def _collect(scalars: dict[str, tuple[list[int], list[float]]]) -> dict[str, Cur
     return curves
 
 
+def _purge(scalars: dict[str, tuple[list[int], list[float]]], step: int) -> None:
+    """TensorBoard's purge at a ``SessionLog.START``: drop every value at ``step`` or later."""
+    for tag, (steps, values) in scalars.items():
+        kept = [(s, v) for s, v in zip(steps, values, strict=True) if s < step]
+        scalars[tag] = ([s for s, _ in kept], [v for _, v in kept])
+
+
 def _read_fast(path: Path) -> EventFileContents:
     from google.protobuf.message import DecodeError
-    from tensorboard.compat.proto.event_pb2 import Event
+    from tensorboard.compat.proto.event_pb2 import Event, SessionLog
 
     data = path.read_bytes()
     if not data:
@@ -308,6 +228,7 @@ def _read_fast(path: Path) -> EventFileContents:
         )
     scalars: dict[str, tuple[list[int], list[float]]] = {}
     hparams: dict[str, Any] = {}
+    session_starts: list[int] = []
     for index in range(usable):
         start = int(offsets[index])
         try:
@@ -320,6 +241,10 @@ def _read_fast(path: Path) -> EventFileContents:
                 "trimmed" if index > 1 else "skipped",
             )
             break
+        if event.HasField("session_log") and event.session_log.status == SessionLog.START:
+            session_starts.append(int(event.step))
+            _purge(scalars, int(event.step))
+            continue
         if not event.HasField("summary"):
             continue
         for value in event.summary.value:
@@ -331,7 +256,7 @@ def _read_fast(path: Path) -> EventFileContents:
                 steps, values = scalars.setdefault(value.tag, ([], []))
                 steps.append(event.step)
                 values.append(scalar)
-    return EventFileContents(_collect(scalars), hparams, usable, problem)
+    return EventFileContents(_collect(scalars), hparams, usable, problem, session_starts)
 
 
 def _read_tbparse(path: Path) -> EventFileContents:
@@ -352,7 +277,8 @@ def _read_tbparse(path: Path) -> EventFileContents:
         for tag, group in frame.groupby("tag", sort=False)
     }
     hparams = dict(zip(hparams_frame["tag"], hparams_frame["value"], strict=True)) if len(hparams_frame) else {}
-    return EventFileContents(_collect(scalars), hparams, len(frame))
+    # TensorBoard's EventAccumulator purges within the file; the purge of the folder's earlier files is load_run's
+    return EventFileContents(_collect(scalars), hparams, len(frame), session_starts=session_start_steps(path))
 
 
 def read_event_file(path: str | os.PathLike[str], reader: str = "fast") -> EventFileContents:
@@ -527,6 +453,53 @@ def _merge(curves: Sequence[dict[str, Curve]]) -> dict[str, Curve]:
     return result
 
 
+def _purge_earlier_files(files: Sequence[Path], contents: Sequence[EventFileContents]) -> list[LoadProblem]:
+    """
+    TensorBoard's purge across the files of one folder (one TensorBoard run): a file that starts with a
+    ``SessionLog.START`` at step S (a resumed run's ``purge_step``) replaces what the folder's earlier files hold at S
+    or later, which the attempt that was killed logged after its checkpoint.
+    """
+    problems = []
+    earlier: dict[Path, list[int]] = {}
+    for index, (path, content) in enumerate(zip(files, contents, strict=True)):
+        folder_files = earlier.setdefault(path.parent, [])
+        if content.session_starts:
+            step = min(content.session_starts)
+            for other in folder_files:
+                dropped = 0
+                for tag, curve in list(contents[other].scalars.items()):
+                    keep = curve.steps < step
+                    dropped += int(np.sum(~keep))
+                    contents[other].scalars[tag] = Curve(curve.steps[keep], curve.values[keep])
+                if dropped:
+                    problems.append(
+                        LoadProblem(
+                            str(files[other]),
+                            "purged values",
+                            f"{dropped} values at step {step} or later, replaced by those of {path.name} (a resumed run's"
+                            " purge_step, as TensorBoard does)",
+                        )
+                    )
+        folder_files.append(index)
+    return problems
+
+
+def _load_benchmark_problems(root: Path, run: Run) -> None:
+    """The problems a benchmark recorded in the run's ``benchmark/state.json`` (a damaged checkpoint, what was done)."""
+    path = root / "benchmark" / "state.json"
+    if not path.is_file():
+        return
+    try:
+        recorded = json.loads(path.read_text(encoding="utf-8")).get("problems") or []
+    except (ValueError, OSError, AttributeError) as error:
+        run.problems.append(LoadProblem(str(path), "bad benchmark state", f"{error}; its problems are not listed"))
+        return
+    for entry in recorded:
+        if isinstance(entry, dict):
+            message = "; ".join(str(entry[key]) for key in ("why", "action") if entry.get(key))
+            run.problems.append(LoadProblem(str(entry.get("file", path)), str(entry.get("kind", "benchmark")), message))
+
+
 def _load_test_phase(root: Path, run: Run) -> None:
     folder = root / TEST_PHASE
     if not folder.is_dir():
@@ -569,8 +542,8 @@ def load_run(
         if event_files is not None
         else sorted(p for p in root_path.rglob(f"*{EVENT_FILE_MARK}*") if p.is_file())
     )
-    problems: list[LoadProblem] = []
     contents = [read_event_file(p, reader) for p in files]
+    problems: list[LoadProblem] = _purge_earlier_files(files, contents)
     hparams: dict[str, Any] = {}
     for content in contents:
         hparams.update(content.hparams)
@@ -580,6 +553,7 @@ def load_run(
     run = Run(path=root_path, name=name or root_path.name, tags=tags, problems=problems)
     run.scalars = _merge([c.scalars for c in contents if c.scalars]) if any(c.scalars for c in contents) else {}
     _load_test_phase(root_path, run)
+    _load_benchmark_problems(root_path, run)
     if not files:
         run.problems.append(LoadProblem(str(root_path), "no event files", "a run.json but no event file below it", "note"))
     return run

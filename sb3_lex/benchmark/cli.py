@@ -17,6 +17,7 @@ import argparse
 import os
 import shlex
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_lex.benchmark.runs import DEFAULT_CHECKPOINT_EVERY, BenchmarkError, expand, parse_seeds
@@ -68,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     ``sb3-lex benchmark`` (see the module's docstring).
 
     :param argv: the arguments after ``benchmark`` (None: ``sys.argv[1:]``)
-    :return: 0 when every run is done and the report written, 1 when a run failed, 2 for bad input, 130 when stopped
+    :return: 0 when every run is done and the report written, 1 when a run failed, 2 for bad input (an output folder
+        that is not this benchmark's included), 130 when stopped
     """
     from sb3_lex.benchmark.executors import LocalExecutor, RayExecutor
     from sb3_lex.benchmark.runner import dry_run, run_benchmark
@@ -92,8 +94,14 @@ def main(argv: list[str] | None = None) -> int:
         else:
             executor = LocalExecutor(args.workers or os.cpu_count() or 1)
         command_line = ["sb3-lex", "benchmark", *(sys.argv[1:] if argv is None else argv)]
+
+        def expand_grid(path: Path, seeds: Sequence[int]) -> list:
+            # every point of a grid file, with this invocation's budget options: what the output folder is checked by
+            return expand(path, seeds, args.budget, args.timesteps, args.episodes, args.test_episodes, None,
+                          args.checkpoint_every, train_args)  # fmt: skip
+
         return run_benchmark(runs, args.output, executor, not args.no_report, tuple(shlex.split(args.report_args)),
-                             args.progress_every, command_line=command_line)  # fmt: skip
+                             args.progress_every, command_line=command_line, expand_grid=expand_grid)  # fmt: skip
     except BenchmarkError as error:
         print(f"sb3-lex benchmark: error: {error}", file=sys.stderr)
         return 2

@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 import zipfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +43,7 @@ class RunResult:
     :param attempts: the run's attempts so far
     :param error: why it failed or did not run
     :param host: where it ran
+    :param notes: what this attempt met and did about it (a damaged checkpoint and the one it resumed from instead)
     """
 
     name: str
@@ -51,29 +52,103 @@ class RunResult:
     attempts: int = 0
     error: str | None = None
     host: str | None = None
+    notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """:return: the result as a JSON-safe dict"""
         return asdict(self)
 
 
-def resume_checkpoint(run_folder: Path) -> tuple[Path, int] | None:
-    """
-    The newest complete checkpoint of a run folder. Checkpoints are written atomically (the zip last), so a zip
-    means a complete checkpoint; a zip that is not a readable archive (written by other means) is skipped.
+#: the files that belong to a checkpoint besides its zip (``<prefix>_<kind><steps>_steps.pkl``)
+COMPANIONS = {"replay_buffer_": "replay buffer", "vecnormalize_": "VecNormalize statistics", "resume_state_": "resume state"}
 
+
+def _pickle_problem(path: Path) -> str | None:
+    """A pickle that a kill or a copy cut short does not end with pickle's STOP opcode."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as file:
+            file.seek(max(0, size - 1))
+            last = file.read(1)
+    except OSError as error:
+        return f"cannot be read ({error.strerror})"
+    return None if last == b"." else f"is cut short ({size} bytes: not a complete pickle)"
+
+
+def checkpoint_problem(path: Path, steps: int) -> str | None:
+    """
+    Why a checkpoint cannot be resumed from, None when it can: its zip must be a readable archive (every member's
+    CRC checked) holding the model's ``data``, and its replay buffer must be there and complete, as must its
+    VecNormalize statistics and resume state when the run saves them (other checkpoints have theirs).
+
+    :param path: the checkpoint's zip (``rl_model_<steps>_steps.zip``)
+    :param steps: its step
+    :return: the reason, naming the file
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            damaged, names = archive.testzip(), set(archive.namelist())
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as error:
+        size = path.stat().st_size if path.exists() else 0
+        return f"{path.name} is not a readable zip archive ({error}; {size} bytes)"
+    if damaged is not None:
+        return f"{path.name}: its member {damaged} fails its CRC check"
+    if "data" not in names:
+        return f"{path.name} holds no saved model (no 'data' member)"
+    for kind, what in COMPANIONS.items():
+        companion = path.with_name(f"{CHECKPOINT_PREFIX}_{kind}{steps}_steps.pkl")
+        if not companion.is_file():
+            if kind == "replay_buffer_" or any(path.parent.glob(f"{CHECKPOINT_PREFIX}_{kind}*_steps.pkl")):
+                kept = "was not kept (only the newest checkpoints keep theirs)" if kind != "vecnormalize_" else "is missing"
+                return f"{path.name}: its {what} {companion.name} {kept}"
+            continue
+        problem = _pickle_problem(companion)
+        if problem is not None:
+            return f"{path.name}: its {what} {companion.name} {problem}"
+    return None
+
+
+@dataclass(frozen=True)
+class CheckpointChoice:
+    """
+    The checkpoint a run resumes from, and the newer ones it could not.
+
+    :param checkpoint: the newest checkpoint that can be resumed from (its zip and step), None when none can
+    :param rejected: ``(zip, why)`` of every newer checkpoint, newest first
+    """
+
+    checkpoint: tuple[Path, int] | None
+    rejected: tuple[tuple[Path, str], ...] = ()
+
+
+def choose_checkpoint(run_folder: Path) -> CheckpointChoice:
+    """
     :param run_folder: the run folder
-    :return: the checkpoint's zip and its step, None when there is none
+    :return: the newest checkpoint that :func:`checkpoint_problem` accepts, and why each newer one was not
     """
     candidates = []
     for path in run_folder.glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
         steps = path.name[len(CHECKPOINT_PREFIX) + 1 : -len("_steps.zip")]
         if steps.isdigit():
             candidates.append((int(steps), path))
+    rejected = []
     for steps, path in sorted(candidates, reverse=True):
-        if zipfile.is_zipfile(path):
-            return path, steps
-    return None
+        problem = checkpoint_problem(path, steps)
+        if problem is None:
+            return CheckpointChoice((path, steps), tuple(rejected))
+        rejected.append((path, problem))
+    return CheckpointChoice(None, tuple(rejected))
+
+
+def resume_checkpoint(run_folder: Path) -> tuple[Path, int] | None:
+    """
+    The newest checkpoint a run can resume from (see :func:`choose_checkpoint`). Checkpoints are written atomically
+    (the zip last), so a zip means a complete checkpoint unless something damaged it afterwards.
+
+    :param run_folder: the run folder
+    :return: the checkpoint's zip and its step, None when there is none
+    """
+    return choose_checkpoint(run_folder).checkpoint
 
 
 def _fresh_start(folder: RunFolder) -> None:
@@ -141,10 +216,20 @@ def execute_run(run: BenchmarkRun, output: str | os.PathLike, stop: threading.Ev
             return RunResult(run.name, DONE, attempts=state.attempts, host=host)
         if stop is not None and stop.is_set():
             return RunResult(run.name, PENDING, attempts=state.attempts, error="the benchmark was stopped", host=host)
-        checkpoint = None
+        checkpoint, notes = None, []
         test_only = folder.trained_path.is_file()
         if not test_only:
-            checkpoint = resume_checkpoint(folder.path)
+            choice = choose_checkpoint(folder.path)
+            checkpoint = choice.checkpoint
+            if checkpoint is not None:
+                action = f"resumed from {checkpoint[0].name} (step {checkpoint[1]}) with its replay buffer"
+            else:
+                action = "no checkpoint can be resumed from: the run restarts cleanly from step 0"
+            for path, why in choice.rejected:
+                notes.append(f"{why}; {action}")
+                state.problems = [p for p in state.problems if (p.get("file"), p.get("why")) != (str(path), why)]
+                state.problems.append({"kind": "damaged checkpoint", "file": str(path), "why": why, "action": action,
+                                       "attempt": state.attempts + 1})  # fmt: skip
             if checkpoint is not None and _finished_without_record(folder, run, checkpoint):
                 test_only, checkpoint = True, None
             elif checkpoint is None:
@@ -160,6 +245,8 @@ def execute_run(run: BenchmarkRun, output: str | os.PathLike, stop: threading.Ev
             *(["--test-only"] if test_only else []), "--", *run.train_argv(None if checkpoint is None else checkpoint[0]),
         ]  # fmt: skip
         what = "test phase" if test_only else "fresh start" if checkpoint is None else f"resume from step {checkpoint[1]}"
+        for note in notes:
+            folder.log(f"checkpoint problem: {note}")
         folder.log(f"attempt {state.attempts} ({what}): {shlex.join(command)}")
         env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
         start = time.monotonic()
@@ -183,7 +270,7 @@ def execute_run(run: BenchmarkRun, output: str | os.PathLike, stop: threading.Ev
         folder.write_state(state)
         folder.log(f"attempt {state.attempts}: {state.status} ({'exit status' if code >= 0 else 'signal'} {abs(code)}) "
                    f"after {seconds:.1f} s")  # fmt: skip
-        return RunResult(run.name, state.status, seconds, state.attempts, state.error, host)
+        return RunResult(run.name, state.status, seconds, state.attempts, state.error, host, notes)
 
 
 def mark_failed(run: BenchmarkRun, output: str | os.PathLike, error: str) -> RunResult:

@@ -11,14 +11,14 @@ import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
 from sb3_lex.benchmark.execute import BUSY, RunResult
 from sb3_lex.benchmark.runs import BenchmarkError, BenchmarkRun
-from sb3_lex.benchmark.state import DONE, FAILED, PENDING, RUNNING, RunFolder, write_json_atomically
+from sb3_lex.benchmark.state import DONE, FAILED, PENDING, RUNNING, STATE_FOLDER, RunFolder, write_json_atomically
 
 #: what the benchmark writes at the top of its output folder
 GRID_COPY, SUMMARY_JSON, SUMMARY_MD = "grid.yml", "summary.json", "summary.md"
@@ -86,31 +86,105 @@ class Progress:
         print(self.line(), file=self.stream, flush=True)
 
 
-def check_identities(runs: Sequence[BenchmarkRun], output: Path) -> None:
+#: expands a grid file into the runs of every point for the given seeds, with the benchmark's budget options
+GridExpansion = Callable[[Path, Sequence[int]], list[BenchmarkRun]]
+
+
+def _without_seed(identity: dict[str, Any]) -> dict[str, Any]:
+    return {key: value for key, value in identity.items() if key != "seed"}
+
+
+def _differences(recorded: dict[str, Any], expected: dict[str, Any]) -> str:
+    keys = sorted(key for key in set(recorded) | set(expected) if recorded.get(key) != expected.get(key))
+    return f"differs in {', '.join(keys)}"
+
+
+def _recorded_runs(output: Path) -> dict[str, dict[str, Any]]:
+    """The identity of every benchmark run folder in ``output`` (the folders with ``benchmark/identity.json``)."""
+    recorded = {}
+    if output.is_dir():
+        for path in sorted(output.glob(f"*/{STATE_FOLDER}/identity.json")):
+            identity = RunFolder(path.parents[1]).read_identity()
+            if identity is not None:
+                recorded[path.parents[1].name] = identity
+    return recorded
+
+
+def _check_grid_content(runs: Sequence[BenchmarkRun], output: Path, expand_grid: GridExpansion) -> None:
+    """The folder's copy of its grid must define every one of its points as the given grid does."""
+    copy, grids = output / GRID_COPY, {run.point.grid for run in runs}
+    if not copy.is_file() or len(grids) != 1:
+        return
+    (grid,) = grids
+    if grid.resolve() == copy.resolve():
+        return
+    try:
+        before = {run.point.name: _without_seed(run.identity()) for run in expand_grid(copy, [0])}
+    except BenchmarkError as error:
+        raise BenchmarkError(
+            f"{output} was made with the grid in {copy}, which does not expand with these options ({error}); nothing "
+            "was written. Give another output folder (-o), or the grid and options it was made with."
+        ) from None
+    now = {run.point.name: _without_seed(run.identity()) for run in expand_grid(grid, [0])}
+    missing = [name for name in before if name not in now]
+    changed = [f"{name!r} ({_differences(now[name], old)})" for name, old in before.items() if now.get(name, old) != old]
+    if missing or changed:
+        what = []
+        if missing:
+            points = f"point {missing[0]!r} is" if len(missing) == 1 else f"points {', '.join(map(repr, missing))} are"
+            what.append(f"its {points} not in {grid}")
+        if changed:
+            what.append(f"{grid} defines {', '.join(changed)} otherwise")
+        raise BenchmarkError(
+            f"{output} was made with another grid ({copy}): {'; '.join(what)}. Nothing was written. Give another output "
+            "folder (-o), or the grid it was made with (a grid may add points to it, not rename, drop or change them)."
+        )
+
+
+def check_identities(runs: Sequence[BenchmarkRun], output: Path, expand_grid: GridExpansion | None = None) -> None:
     """
+    Refuse an output folder that is not this benchmark's, before anything is written: by the content of the grid it
+    was made with (its ``grid.yml``: every point it defines must be in the given grid, defined the same way; the grid
+    may add points) and by the identity files of its runs (each must be the run the grid gives for its point and
+    seed, whether or not this invocation trains it).
+
     :param runs: the runs
     :param output: the output folder
-    :raises BenchmarkError: when a run folder holds a run of other settings (another grid, budget, seed...), or files
-        that no benchmark wrote (a fresh start would remove them)
+    :param expand_grid: expands a grid file into the runs of all its points for some seeds, with this invocation's
+        budget options (None: only the folders of ``runs`` and the points of ``runs`` are checked)
+    :raises BenchmarkError: when the folder was made with another grid, holds runs of other settings (another grid,
+        budget, seed...) or run folders with files that no benchmark wrote (a fresh start would remove them)
     """
     clashes, foreign = [], []
+    wanted = {run.name: run for run in runs}
     for run in runs:
         folder = RunFolder(output / run.name)
         recorded = folder.read_identity()
         if recorded is None and folder.path.is_dir() and any(folder.path.iterdir()):
             foreign.append(str(folder.path))
         if recorded is not None and recorded != run.identity():
-            keys = sorted(key for key in set(recorded) | set(run.identity()) if recorded.get(key) != run.identity().get(key))
-            clashes.append(f"{run.name} (differs in {', '.join(keys)})")
+            clashes.append(f"{run.name} ({_differences(recorded, run.identity())})")
     if foreign:
         raise BenchmarkError(
             f"{', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}: not the folder of a benchmark run (no "
             "benchmark/identity.json), and training would replace what is in it. Give another output folder (-o)."
         )
+    if expand_grid is not None:
+        _check_grid_content(runs, output, expand_grid)
+        others = {name: identity for name, identity in _recorded_runs(output).items() if name not in wanted}
+        grids = {run.point.grid for run in runs}
+        if others and len(grids) == 1:
+            seeds = sorted({identity["seed"] for identity in others.values() if isinstance(identity.get("seed"), int)})
+            expected = {run.name: run for run in expand_grid(next(iter(grids)), seeds)}
+            for name, identity in others.items():
+                if name not in expected:
+                    clashes.append(f"{name} (its point {identity.get('point')!r} is not in the grid)")
+                elif expected[name].identity() != identity:
+                    clashes.append(f"{name} ({_differences(identity, expected[name].identity())})")
     if clashes:
         raise BenchmarkError(
             f"{output} holds runs of other settings: {'; '.join(clashes[:5])}{' ...' if len(clashes) > 5 else ''}. "
-            "Give another output folder (-o), or remove those run folders to train them again."
+            "Nothing was written. Give another output folder (-o), or remove those run folders to train them again."
         )
 
 
@@ -168,8 +242,8 @@ def _test_summary(folder: Path) -> dict[str, Any] | None:
 
 def write_summary(runs: Sequence[BenchmarkRun], output: Path, extra: dict[str, Any]) -> dict[str, Any]:
     """
-    Write ``summary.json`` and ``summary.md``: every run's status, attempts, wall time and test-phase return, and the
-    failed runs with their error and log.
+    Write ``summary.json`` and ``summary.md``: every run's status, attempts, wall time and test-phase return, the
+    failed runs with their error and log, and the problems the runs met (a damaged checkpoint, what was done).
 
     :param runs: the runs
     :param output: the output folder
@@ -185,6 +259,7 @@ def write_summary(runs: Sequence[BenchmarkRun], output: Path, extra: dict[str, A
             "name": run.name, "point": run.point.name, "algo": run.point.algo, "seed": run.seed, "status": state.status,
             "attempts": state.attempts, "seconds": round(state.seconds, 1), "test_mean_reward": test.get("mean_reward"),
             "test_episodes": test.get("n_episodes"), "error": state.error, "log": str(folder.log_path),
+            "problems": state.problems,
         })  # fmt: skip
     failed = [row for row in rows if row["status"] == FAILED]
     counts = {status: sum(row["status"] == status for row in rows) for status in (DONE, RUNNING, FAILED, PENDING)}
@@ -200,6 +275,12 @@ def write_summary(runs: Sequence[BenchmarkRun], output: Path, extra: dict[str, A
         for row in failed:
             first_line = (row["error"] or "").splitlines()[0] if row["error"] else "unknown"
             lines.append(f"- **{row['name']}**: {first_line} (log: `{row['log']}`)")
+    with_problems = [row for row in rows if row["problems"]]
+    if with_problems:
+        lines += ["", "## Problems", ""]
+        for row in with_problems:
+            for problem in row["problems"]:
+                lines.append(f"- **{row['name']}**: {problem.get('why')}; {problem.get('action')}")
     report = extra.get("report") or {}
     if report:
         lines += ["", f"Report: {report.get('status')} - {report.get('path') or report.get('error')}"]
@@ -245,6 +326,7 @@ def run_benchmark(
     tick_seconds: float = 30.0,
     stream: TextIO | None = None,
     command_line: Sequence[str] | None = None,
+    expand_grid: GridExpansion | None = None,
 ) -> int:
     """
     Run a benchmark to the end: skip the finished runs, train (or resume) and test the others with ``executor``,
@@ -259,6 +341,9 @@ def run_benchmark(
     :param tick_seconds: seconds between two progress lines while nothing changes
     :param stream: where the progress goes
     :param command_line: the command, for the summary
+    :param expand_grid: expands a grid file for some seeds with the budget options of ``runs`` (all points): with it,
+        an output folder made with another grid, or holding runs this grid does not give, is refused (see
+        :func:`check_identities`)
     :return: 0 when every run is done and the report written; 1 when a run failed or the report could not be
         written; 130 when the benchmark was stopped (run it again to go on)
     :raises BenchmarkError: before anything runs, when the output folder holds runs of other settings
@@ -267,7 +352,7 @@ def run_benchmark(
     output = Path(output).resolve()
     if output.exists() and not output.is_dir():
         raise BenchmarkError(f"the output {output} is a file, not a folder")
-    check_identities(runs, output)
+    check_identities(runs, output, expand_grid)
     output.mkdir(parents=True, exist_ok=True)
     runs = _copy_grid(list(runs), output)
     for run in runs:
@@ -284,6 +369,8 @@ def run_benchmark(
 
     def on_result(result: RunResult) -> None:
         results.append(result)
+        for note in result.notes:
+            print(f"{result.name}: {note}", file=stream)
         how = f" ({result.error.splitlines()[0]})" if result.error else ""
         progress.show(f"{result.name}: {result.status} after {_duration(result.seconds)}{how}")
 

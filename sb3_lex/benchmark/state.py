@@ -52,6 +52,10 @@ class RunState:
     :param error: why the last attempt failed (None when it did not)
     :param host: the machine of the last attempt
     :param exit_code: the last attempt's exit status
+    :param history: one entry per attempt (what it did, its exit status, wall time, host)
+    :param problems: what the attempts met in the run folder and what they did about it, e.g. ``{"kind": "damaged
+        checkpoint", "file": ..., "why": ..., "action": "resumed from rl_model_1000_steps.zip ..."}``; the summary
+        and the report list them
     """
 
     status: str = PENDING
@@ -65,6 +69,7 @@ class RunState:
     host: str | None = None
     exit_code: int | None = None
     history: list[dict[str, Any]] = field(default_factory=list)
+    problems: list[dict[str, Any]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:

@@ -4,9 +4,10 @@ with three differences that make a run resumable in place:
 
 - the run folder is fixed (``--run-folder``) instead of rl_zoo3's ``<log folder>/<algo>/<env>_<n>``, so that a
   resumed attempt continues the same folder, TensorBoard curve included;
-- the checkpoints (:class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`: atomic, the newest replay
-  buffer kept) always carry the replay buffer, and one is written when the process is stopped (SIGINT, SIGTERM, or
-  the death of the benchmark that started it), so that a stop loses nothing and a SIGKILL at most one interval;
+- the checkpoints (:class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`: atomic, with their resume
+  state) always carry the replay buffer, the two newest keep theirs (a damaged newest one falls back on the other),
+  and one is written when the process is stopped (SIGINT, SIGTERM, or the death of the benchmark that started it),
+  so that a stop loses nothing and a SIGKILL at most one interval;
 - a continued run keeps its episode budget (``StopTrainingOnMaxEpisodes`` counts the episodes already done).
 
 After training it writes ``benchmark/trained.json`` and runs the test phase
@@ -27,6 +28,8 @@ from typing import Any
 
 #: exit status of a run stopped by a signal (a training one wrote a checkpoint first)
 INTERRUPTED = 130
+#: the newest checkpoints that keep their replay buffer and resume state (a damaged newest one falls back on the other)
+KEPT_CHECKPOINTS = 2
 
 
 class _Stop:
@@ -109,8 +112,10 @@ def benchmark_manager(run_folder: Path) -> type:
             super().create_callbacks()
             for callback in self.callbacks:
                 if isinstance(callback, ResumableCheckpointCallback):
-                    # a checkpoint to resume from needs the buffer (without --save-replay-buffer's extra final copy)
+                    # a checkpoint to resume from needs the buffer (without --save-replay-buffer's extra final copy),
+                    # and the checkpoint before it keeps its own, for when the newest one is found damaged
                     callback.save_replay_buffer = True
+                    callback.keep_replay_buffers = KEPT_CHECKPOINTS
                 elif isinstance(callback, CheckpointCallback):
                     raise TypeError(f"{type(callback).__name__} checkpoints cannot be resumed in place")
             self.callbacks.append(stop_on_signal_callback())

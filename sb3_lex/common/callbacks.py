@@ -24,12 +24,20 @@ from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 from torch.utils.tensorboard.summary import hparams
 
 # checkpoints and resume, at their old import path (rl_zoo3 YAML names callbacks by their module)
+from sb3_lex.common.checkpoints import RESUME_STATE as RESUME_STATE
 from sb3_lex.common.checkpoints import Checkpoint as Checkpoint
+from sb3_lex.common.checkpoints import ContinuedTensorBoardOutputFormat as ContinuedTensorBoardOutputFormat
 from sb3_lex.common.checkpoints import ResumableCheckpointCallback as ResumableCheckpointCallback
+from sb3_lex.common.checkpoints import continue_tensorboard_run as continue_tensorboard_run
+from sb3_lex.common.checkpoints import env_states as env_states
 from sb3_lex.common.checkpoints import latest_checkpoint as latest_checkpoint
 from sb3_lex.common.checkpoints import load_checkpoint as load_checkpoint
+from sb3_lex.common.checkpoints import load_resume_state as load_resume_state
+from sb3_lex.common.checkpoints import restore_env_states as restore_env_states
 from sb3_lex.common.checkpoints import resume as resume
 from sb3_lex.common.checkpoints import resume_learning as resume_learning
+from sb3_lex.common.checkpoints import saved_num_timesteps as saved_num_timesteps
+from sb3_lex.common.checkpoints import truncate_monitor_file as truncate_monitor_file
 from sb3_lex.common.naming import flat_hparams, write_run_record
 
 __all__ = [
@@ -85,6 +93,12 @@ class EpisodeTotals:
         return values
 
 
+def _totals_from(values: dict[str, Any]) -> EpisodeTotals:
+    totals = EpisodeTotals()
+    vars(totals).update(values)
+    return totals
+
+
 class RewardComponentsCallback(BaseCallback):
     """
     Log every finished training episode of every env of the VecEnv, to TensorBoard at the step that ends it:
@@ -114,6 +128,7 @@ class RewardComponentsCallback(BaseCallback):
         self.window_size = window_size
         self.last_episodes: dict[int, dict[str, float]] = {}
         self._windows: dict[str, deque[float]] = {}
+        self._resumed: dict[str, Any] | None = None
 
     def _init_callback(self) -> None:
         n_envs = self.training_env.num_envs
@@ -124,6 +139,35 @@ class RewardComponentsCallback(BaseCallback):
         self._loss_sums: np.ndarray | None = None
         self._loss_counts: np.ndarray | None = None
         self._gradient_steps = np.zeros(n_envs, dtype=np.int64)
+        if self._resumed is not None and len(self._resumed["totals"]) == n_envs:
+            state, self._resumed = self._resumed, None
+            self._windows = {name: deque(values, maxlen=self.window_size) for name, values in state["windows"].items()}
+            if state.get("env_restored", True):  # else the env restarted: the episodes under way at the checkpoint end
+                self._totals = [_totals_from(totals) for totals in state["totals"]]
+                self._n_updates, self._gradient_steps = state["n_updates"], np.array(state["gradient_steps"], dtype=np.int64)
+                self._loss_sums, self._loss_counts = state["loss_sums"], state["loss_counts"]
+
+    def resume_state(self) -> dict[str, Any]:
+        """
+        :return: what a resumed run needs to go on as if never stopped (saved with each checkpoint by
+            :class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`): the running means' windows, the
+            episodes under way and their losses
+        """
+        return {
+            "windows": {name: list(window) for name, window in self._windows.items()},
+            "totals": [vars(totals).copy() for totals in self._totals],
+            "n_updates": self._n_updates,
+            "gradient_steps": self._gradient_steps.tolist(),
+            "loss_sums": None if self._loss_sums is None else self._loss_sums.copy(),
+            "loss_counts": None if self._loss_counts is None else self._loss_counts.copy(),
+        }
+
+    def load_resume_state(self, state: dict[str, Any]) -> None:
+        """
+        :param state: a :meth:`resume_state`, applied when training starts; with ``env_restored=False`` (the training
+            env could not be carried over and starts new episodes) only the running means' windows are kept
+        """
+        self._resumed = state
 
     def _collect_losses(self) -> None:
         """Add the losses of the gradient steps made since the last call to every env's running episode."""

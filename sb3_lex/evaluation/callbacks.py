@@ -33,7 +33,8 @@ class LexEvalCallback(EvalCallback):
     Build the evaluation env with the test-phase cut-offs inside ``Monitor`` (see
     :func:`sb3_lex.evaluation.test_phase.make_test_env`), else SB3 does not count the episodes they cut.
     A resumed run (``model.num_timesteps > 0`` when learning starts) keeps its earlier evaluations in
-    ``evaluations.npz`` and the best value of ``best_model.json``.
+    ``evaluations.npz`` and the best value of ``best_model.json``, evaluates at the steps an uninterrupted run would
+    (calls are counted from the model's step) and, with the checkpoint's resume state, on the same episodes.
 
     :param eval_env: the evaluation env
     :param best_metric: ``"reward"`` (the mean return), ``"length"``, ``"obj<k>"`` (the mean sum of objective k)
@@ -104,6 +105,23 @@ class LexEvalCallback(EvalCallback):
             self.callback_on_new_best_metric.init_callback(self.model)
         if self.model.num_timesteps > 0:
             self._continue_earlier_evaluations()
+        # count calls from the model's step, as an uninterrupted run would have: evaluations fall on the same steps
+        self.n_calls = self.model.num_timesteps // max(1, self.model.n_envs)
+
+    def resume_state(self) -> dict[str, Any]:
+        """
+        :return: the evaluation env's state (see :func:`sb3_lex.common.checkpoints.env_states`), saved with each
+            checkpoint so that a resumed run's evaluations play the episodes an uninterrupted run would have
+        """
+        from sb3_lex.common.checkpoints import env_states
+
+        return {"eval_env": env_states(self.eval_env)}
+
+    def load_resume_state(self, state: dict[str, Any]) -> None:
+        """:param state: a :meth:`resume_state`: the evaluation env goes on where it was (when it can be restored)"""
+        from sb3_lex.common.checkpoints import restore_env_states
+
+        restore_env_states(self.eval_env, state["eval_env"])
 
     def _continue_earlier_evaluations(self) -> None:
         """A resumed run: keep the evaluations made before its checkpoint, and the best value so far."""

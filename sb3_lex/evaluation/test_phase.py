@@ -32,6 +32,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from sb3_lex.algos import ALGOS
 from sb3_lex.common.callbacks import EpisodeTotals
+from sb3_lex.common.event_files import EVENT_FILE_MARK
 from sb3_lex.common.naming import RUN_RECORD_FILE, read_run_record
 from sb3_lex.common.rewards import MultiObjectiveReward, ObjectivesSpec
 from sb3_lex.common.wrappers import MultiDiscreteToBox
@@ -174,6 +175,8 @@ def _write(
     tensorboard_step: int | None,
 ) -> None:
     folder.mkdir(parents=True, exist_ok=True)
+    for earlier in folder.glob(f"*{EVENT_FILE_MARK}*"):
+        earlier.unlink()  # a test phase written again replaces the earlier one's test/ scalars, as its other files
     with open(folder / "episodes.csv", "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=list(rows[0]))
         writer.writeheader()

@@ -28,10 +28,17 @@ from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS, get_class_by_name
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_lex.common.callbacks import RunRecordCallback
-from sb3_lex.common.checkpoints import ResumableCheckpointCallback, resume_learning
+from sb3_lex.common.checkpoints import (
+    ResumableCheckpointCallback,
+    load_resume_state,
+    resume_learning,
+    saved_num_timesteps,
+    truncate_monitor_file,
+)
 from sb3_lex.common.naming import make_run_record, write_run_record
 from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.evaluation.callbacks import LexEvalCallback
@@ -365,6 +372,45 @@ class LexExperimentManager(ExperimentManager):
             env.norm_reward = False
         return env
 
+    def _continued_in_place(self) -> list[Path]:
+        """The Monitor files of the run folder that a continued run (``-i``) goes on writing (the benchmark's resume)."""
+        if not self.continue_training:
+            return []
+        return [Path(self.save_path) / f"{rank}.monitor.csv" for rank in range(self.n_envs)]
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        """
+        rl_zoo3's envs; a continued run whose Monitor files are already in the run folder (a run resumed in place)
+        appends to them, after dropping the episodes the killed attempt logged after its checkpoint, and goes on
+        with their ``t_start``. With ``-optimize``, a trial's ``n_bins`` is set on its ``MultiDiscreteToBox``.
+        """
+        files = [] if eval_env or no_log else [path for path in self._continued_in_place() if path.is_file()]
+        if not files:
+            return self._create_envs(n_envs, eval_env, no_log)
+        steps = saved_num_timesteps(self.trained_agent) // max(1, n_envs)
+        starts = []
+        for path in files:
+            kept, dropped, t_start = truncate_monitor_file(path, steps)
+            starts.append(t_start)
+            after = f", {dropped} lines after it dropped" if dropped else ""
+            print(f"Continuing {path.name}: {kept} episodes up to its step {steps}{after}")
+        original = self.monitor_kwargs
+        self.monitor_kwargs = {**original, "override_existing": False}
+        try:
+            env = self._create_envs(n_envs, eval_env, no_log)
+        finally:
+            self.monitor_kwargs = original
+        dummy = env
+        while hasattr(dummy, "venv"):
+            dummy = dummy.venv
+        for sub_env, t_start in zip(getattr(dummy, "envs", []), starts, strict=False):
+            while sub_env is not None and t_start is not None:
+                if isinstance(sub_env, Monitor):
+                    sub_env.t_start = t_start  # the 't' column goes on from the run's start
+                    break
+                sub_env = getattr(sub_env, "env", None)
+        return env
+
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
         """
         rl_zoo3's loading of ``-i``, with the replay buffer that belongs to the model: a checkpoint's own
@@ -394,10 +440,28 @@ class LexExperimentManager(ExperimentManager):
             print(f"Loading the replay buffer {buffer}")
             model.load_replay_buffer(buffer, truncate_last_traj=self.truncate_last_trajectory)
         elif hasattr(model, "replay_buffer"):
-            print(f"{self.trained_agent} has no saved replay buffer (--save-replay-buffer): continuing with an empty one")
+            print(f"{self._why_no_replay_buffer()}: continuing with an empty one")
+        resume_state = self._checkpoint_companion("resume_state")
+        if resume_state is not None:
+            print(f"Loading the resume state {resume_state} (random generators, envs, callbacks)")
+            load_resume_state(model, resume_state)
         continue_schedules(model, self.n_timesteps)
         self._run_extra.update(continued_from=os.path.abspath(self.trained_agent), continued_at=model.num_timesteps)
         return model
+
+    def _why_no_replay_buffer(self) -> str:
+        """:return: why ``-i``'s model comes without a replay buffer, naming the file that would hold it"""
+        match = _CHECKPOINT.fullmatch(self.trained_agent)
+        if match is None:
+            return f"{self.trained_agent} has no replay_buffer.pkl beside it (train with --save-replay-buffer to keep one)"
+        kept = sorted(Path(self.trained_agent).parent.glob(f"{Path(match['prefix']).name}_replay_buffer_*_steps.pkl"))
+        expected = f"{Path(match['prefix']).name}_replay_buffer_{match['steps']}_steps.pkl"
+        if kept:
+            return (
+                f"{self.trained_agent}: its replay buffer {expected} was not kept (only the newest checkpoints keep "
+                f"theirs: {', '.join(path.name for path in kept)})"
+            )
+        return f"{self.trained_agent}: no {expected} (checkpoints keep their replay buffer with --save-replay-buffer)"
 
     def learn(self, model: BaseAlgorithm) -> None:
         """
@@ -470,7 +534,7 @@ class LexExperimentManager(ExperimentManager):
         finally:
             self._trial = None
 
-    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+    def _create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         n_bins = None if self._trial is None else self._trial.params.get("n_bins")
         if n_bins is None:
             return super().create_envs(n_envs, eval_env, no_log)
