@@ -64,8 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     """
     :param argv: ``[command, *arguments]`` (None: ``sys.argv[1:]``)
     :return: the exit status: the subcommand's (0 when it returns None), 2 for an unknown or unavailable command
-        or a bad-input error it raises (``HyperparameterError``)
+        or a bad-input error it raises (``HyperparameterError``), a ``CommandError``'s own status
     """
+    from sb3_lex.common.errors import CommandError
     from sb3_lex.zoo.hyperparams_files import HyperparameterError
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -89,4 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     except HyperparameterError as error:
         print(f"sb3-lex {name}: error: {error}", file=sys.stderr)
         return 2
+    except CommandError as error:
+        print(f"sb3-lex {name}: error: {error}", file=sys.stderr)
+        return error.exit_code
     return 0 if status is None else int(status)

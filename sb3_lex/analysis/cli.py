@@ -84,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     Run the report command.
 
     :param argv: the arguments (default: ``sys.argv[1:]``)
-    :return: 0 on success, 2 for bad options or keys (the message says which)
+    :return: 0 on success, 2 for bad options or keys, no runs found or an output folder that cannot be written (the
+        message says which), 1 when writing failed midway (a full disk)
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -106,15 +107,24 @@ def main(argv: list[str] | None = None) -> int:
         max_paths=args.max_paths,
         formats=args.formats,
     )
+    from sb3_lex.common.errors import CommandError, check_writable, write_error_message
+
     start = time.perf_counter()
     try:
         options.check()
+        check_writable(args.output, "the report's output folder")
         report = write_report(
             args.runs, args.output, options, reader=args.reader, jobs=args.jobs, progress=not args.no_progress
         )
-    except ValueError as error:
+    except (ValueError, CommandError) as error:
         print(f"sb3-lex report: error: {error}", file=sys.stderr)
-        return 2
+        return getattr(error, "exit_code", 2)
+    except OSError as error:
+        message = write_error_message(error, f"the report's output folder {args.output}")
+        if message is None:
+            raise
+        print(f"sb3-lex report: error: {message}", file=sys.stderr)
+        return 1
     skipped = sum(p.severity == "skipped" for p in report.problems)
     trimmed = sum(p.severity == "trimmed" for p in report.problems)
     print(

@@ -566,8 +566,8 @@ def _load_run_job(args: tuple[Path, list[Path], str, str]) -> Run:
 
 def _names(roots: Sequence[Path]) -> dict[Path, str]:
     """Shortest unique names: each root relative to the roots' common folder."""
-    if len(roots) == 1:
-        return {roots[0]: roots[0].name}
+    if len(roots) <= 1:
+        return {root: root.name for root in roots}
     common = Path(os.path.commonpath([str(r) for r in roots]))
     return {root: str(root.relative_to(common)) if root != common else root.name for root in roots}
 

@@ -52,7 +52,7 @@ from sb3_lex.analysis.aggregate import (
 from sb3_lex.analysis.html import GroupCard, Page, ProblemRow, RunRow, render_html
 from sb3_lex.analysis.load import LoadProblem, LoadResult, Run, load_runs
 
-__all__ = ["DEFAULT_METRICS", "RANK_METRICS", "Report", "ReportOptions", "analyse", "write_report"]
+__all__ = ["DEFAULT_METRICS", "RANK_METRICS", "NoRunsError", "Report", "ReportOptions", "analyse", "write_report"]
 
 #: Metrics reported when none are chosen (shell patterns over TensorBoard tags and ``test_phase/<column>``); runs
 #: that have none of them (the original study's runs, say) get all their scalars
@@ -636,6 +636,10 @@ def _write_figures(report: Report, out: Path, jobs: int | None) -> tuple[dict[st
     return figures, sheet, paths
 
 
+class NoRunsError(ValueError):
+    """The report's input holds no run with something to analyse (an empty or missing folder)."""
+
+
 def write_report(
     sources: Iterable[str | os.PathLike[str]] | LoadResult,
     out: str | os.PathLike[str],
@@ -655,6 +659,7 @@ def write_report(
     :param progress: show a progress bar while loading
     :return: the report's content (``report.problems`` lists everything skipped or trimmed)
     :raises ValueError: for bad options or keys (nothing is written then)
+    :raises NoRunsError: when no run is found under ``sources`` (nothing is written then)
     """
     def cpu_seconds() -> float:
         # this process and its finished worker processes (each phase's pool has exited when its lap is taken)
@@ -675,7 +680,13 @@ def write_report(
         timings[f"{phase}_cpu_s"] = round(cpu_now - cpu_clock, 3)
         clock, cpu_clock = now, cpu_now
 
+    if not isinstance(sources, LoadResult):
+        sources = [str(source) for source in sources]
     loaded = sources if isinstance(sources, LoadResult) else load_runs(sources, reader=reader, jobs=jobs, progress=progress)
+    if not loaded.runs:
+        where = "the given runs" if isinstance(sources, LoadResult) else ", ".join(sources) or "(no folder given)"
+        why = "; ".join(f"{problem.path}: {problem.kind} ({problem.message})" for problem in loaded.problems[:5])
+        raise NoRunsError(f"no runs found under {where}" + (f": {why}" if why else ""))
     lap("load")
     report = analyse(loaded.runs, loaded.problems, options)
     lap("analyse")

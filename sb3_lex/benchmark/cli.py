@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_lex.benchmark.runs import DEFAULT_CHECKPOINT_EVERY, BenchmarkError, expand, parse_seeds
+from sb3_lex.common.errors import CommandError, write_error_message
 
 #: grid names that stand for a file of the package
 GRID_ALIASES = {
@@ -69,8 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     ``sb3-lex benchmark`` (see the module's docstring).
 
     :param argv: the arguments after ``benchmark`` (None: ``sys.argv[1:]``)
-    :return: 0 when every run is done and the report written, 1 when a run failed, 2 for bad input (an output folder
-        that is not this benchmark's included), 130 when stopped
+    :return: 0 when every run is done and the report written, 1 when a run failed or the output could not be written,
+        2 for bad input (an output folder that is not this benchmark's or cannot be written included), 130 when stopped
     """
     from sb3_lex.benchmark.executors import LocalExecutor, RayExecutor
     from sb3_lex.benchmark.runner import dry_run, run_benchmark
@@ -102,9 +103,16 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_benchmark(runs, args.output, executor, not args.no_report, tuple(shlex.split(args.report_args)),
                              args.progress_every, command_line=command_line, expand_grid=expand_grid)  # fmt: skip
-    except BenchmarkError as error:
+    except (BenchmarkError, CommandError) as error:
         print(f"sb3-lex benchmark: error: {error}", file=sys.stderr)
-        return 2
+        return getattr(error, "exit_code", 2)
+    except OSError as error:
+        message = write_error_message(error, f"the output folder {args.output}")
+        if message is None:
+            raise
+        print(f"sb3-lex benchmark: error: {message}. The finished runs are kept: make room (or give a writable -o) "
+              "and run the same command again.", file=sys.stderr)  # fmt: skip
+        return 1
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from typing import Any, TextIO
 from sb3_lex.benchmark.execute import BUSY, RunResult
 from sb3_lex.benchmark.runs import BenchmarkError, BenchmarkRun
 from sb3_lex.benchmark.state import DONE, FAILED, PENDING, RUNNING, STATE_FOLDER, RunFolder, write_json_atomically
+from sb3_lex.common.errors import check_writable
 
 #: what the benchmark writes at the top of its output folder
 GRID_COPY, SUMMARY_JSON, SUMMARY_MD = "grid.yml", "summary.json", "summary.md"
@@ -347,12 +348,14 @@ def run_benchmark(
     :return: 0 when every run is done and the report written; 1 when a run failed or the report could not be
         written; 130 when the benchmark was stopped (run it again to go on)
     :raises BenchmarkError: before anything runs, when the output folder holds runs of other settings
+    :raises CommandError: before anything runs, when the output folder cannot be written (read-only, full)
     """
     stream = stream or sys.stdout
     output = Path(output).resolve()
     if output.exists() and not output.is_dir():
         raise BenchmarkError(f"the output {output} is a file, not a folder")
     check_identities(runs, output, expand_grid)
+    check_writable(output)
     output.mkdir(parents=True, exist_ok=True)
     runs = _copy_grid(list(runs), output)
     for run in runs:

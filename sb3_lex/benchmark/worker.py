@@ -181,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         _die_with_parent(args.parent_pid)
     import torch as th
 
+    from sb3_lex.common.errors import CommandError
     from sb3_lex.zoo.hyperparams_files import HyperparameterError
 
     th.set_num_threads(1)  # N workers use N cores
@@ -200,9 +201,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"Test phase: {summary.get('n_episodes')} episodes, return {summary.get('mean_reward')}")
     except KeyboardInterrupt:
         return INTERRUPTED
-    except HyperparameterError as error:
+    except (HyperparameterError, CommandError) as error:
         print(f"sb3-lex train: error: {error}", file=sys.stderr)
         return 2
+    except FileNotFoundError as error:  # the test phase's NoModelError among them
+        print(f"{'test phase' if trained_path.is_file() else 'sb3-lex train'}: error: {error}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -38,7 +38,15 @@ from sb3_lex.common.rewards import MultiObjectiveReward, ObjectivesSpec
 from sb3_lex.common.wrappers import MultiDiscreteToBox
 from sb3_lex.evaluation.cutoffs import CUTOFFS, InactivityTermination, episode_cutoff, wrap_cutoffs
 
-__all__ = ["DEFAULT_TEST_EPISODES", "TEST_PHASE_FOLDER", "main", "make_test_env", "play_test_episodes", "run_test_phase"]
+__all__ = [
+    "DEFAULT_TEST_EPISODES",
+    "TEST_PHASE_FOLDER",
+    "NoModelError",
+    "main",
+    "make_test_env",
+    "play_test_episodes",
+    "run_test_phase",
+]
 
 #: episodes of the test phase, as in the original study
 DEFAULT_TEST_EPISODES = 200
@@ -192,11 +200,18 @@ def _write(
                 tensorboard.add_scalar(f"test/{key}", value, step)
 
 
+class NoModelError(FileNotFoundError):
+    """A run folder without the model its test phase plays (``best_model.zip``, ``<env>.zip``)."""
+
+
 def _find_model(run_folder: Path, record: dict[str, Any]) -> Path:
     for candidate in (run_folder / "best_model.zip", run_folder / f"{record.get('env')}.zip"):
         if candidate.is_file():
             return candidate
-    raise FileNotFoundError(f"{run_folder} has neither best_model.zip nor {record.get('env')}.zip: pass the model's path")
+    raise NoModelError(
+        f"{run_folder} has neither best_model.zip nor {record.get('env')}.zip (has its training finished?): "
+        "give the model with --model PATH.zip"
+    )
 
 
 def _find_vec_normalize(run_folder: Path, record: dict[str, Any]) -> Path | None:
@@ -230,13 +245,19 @@ def run_test_phase(
     :param seed: seed of the first episode (None: the run's seed + 2000)
     :param device: the torch device of the model
     :return: the summary (also in ``summary.json``)
+    :raises NoModelError: when the run has no model to test (or ``model_path`` does not exist)
     """
+    from sb3_lex.zoo import register_envs
+
+    register_envs()  # the package's envs (LexChoice-v0), as the other entry points do
     folder = Path(run_folder)
     record = read_run_record(folder)
     algo = record.get("algo")
     if algo not in ALGOS:
         raise ValueError(f"{folder / RUN_RECORD_FILE} names algo {algo!r}; the test phase loads {sorted(ALGOS)}")
     path = Path(model_path) if model_path is not None else _find_model(folder, record)
+    if not path.is_file():
+        raise NoModelError(f"the model {path} does not exist")
     model = ALGOS[algo].load(path, device=device)
     base = gym.make(record["env"])
     n_bins = None
@@ -302,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.run_folder, args.model, args.episodes, None if args.no_inactivity else args.patience,
             args.reward_ceiling, args.max_episode_steps, args.seed, args.device,
         )  # fmt: skip
-    except ValueError as error:
+    except (ValueError, NoModelError, gym.error.Error) as error:
         parser.error(str(error))
     print(
         f"{summary['n_episodes']} episodes: return {summary['mean_reward']:.1f} +/- {summary['std_reward']:.1f}, "

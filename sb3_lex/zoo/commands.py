@@ -12,9 +12,13 @@ flags, after :func:`~sb3_lex.zoo.registration.register` has made ``binned_dqn`` 
 """
 
 import argparse
+import difflib
 import functools
+import importlib
+import itertools
 import runpy
 import sys
+import traceback
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -23,6 +27,7 @@ from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from sb3_lex.common.errors import CommandError
 from sb3_lex.zoo.hyperparams_files import HYPERPARAMS_DIR, HyperparameterError
 from sb3_lex.zoo.registration import SB3_LEX_ALGOS, register
 
@@ -85,6 +90,58 @@ def check_params_values(argv: Sequence[str]) -> None:
             ) from None
 
 
+def _values(argv: Sequence[str], name: str) -> list[str]:
+    """:return: the values after ``name`` (an ``nargs="+"`` option) up to the next option"""
+    values: list[str] = []
+    for i, arg in enumerate(argv):
+        if arg == name:
+            values = list(itertools.takewhile(lambda value: not value.startswith("-"), argv[i + 1 :]))
+    return values
+
+
+def check_env(argv: Sequence[str]) -> None:
+    """
+    Check that ``--env`` names a registered env (after importing ``--gym-packages``, as rl_zoo3 does, and registering
+    the package's envs), so that a typo is a message with the close matches rather than rl_zoo3's traceback.
+
+    :param argv: the command line
+    :raises CommandError: naming the env, its closest registered ids, and the packages imported
+    """
+    import gymnasium as gym
+
+    from sb3_lex.zoo import register_envs
+
+    register_envs()
+    packages = _values(argv, "--gym-packages")
+    for package in packages:
+        try:
+            importlib.import_module(package)
+        except ImportError as error:
+            raise CommandError(f"--gym-packages {package}: {error}") from None
+    env_id = _option(argv, "--env")
+    if env_id is None or env_id in gym.registry:
+        return
+    close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
+    matches = f"close matches: {', '.join(close)}" if close else "no registered env id is close to it"
+    imported = f" (with --gym-packages {' '.join(packages)})" if packages else " (--gym-packages imports more)"
+    raise CommandError(f"unknown env {env_id!r}: not in gymnasium's registry{imported}; {matches}")
+
+
+@contextmanager
+def _model_lookup_errors(command: str) -> Iterator[None]:
+    """rl_zoo3's ``get_model_path`` raises AssertionError / ValueError for a missing run or model: a message, then."""
+    try:
+        yield
+    except (AssertionError, ValueError) as error:
+        frames = traceback.extract_tb(error.__traceback__)
+        if not frames or frames[-1].name != "get_model_path":
+            raise
+        raise CommandError(
+            f"{error}. Give the folder of the runs with -f (rl_zoo3's <folder>/<algo>/<env>_<n>/), the run with "
+            f"--exp-id, and --load-best or --load-checkpoint N for a model other than <env>.zip ({command} --help)"
+        ) from None
+
+
 def _grid_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--grid-point", default=None)
@@ -111,6 +168,7 @@ def train_main(argv: list[str] | None = None) -> int:
     :param argv: the arguments after ``train`` (None: ``sys.argv[1:]``)
     :return: 0 on success
     :raises HyperparameterError: for a bad hyperparameter file, entry or value, before anything is written
+    :raises CommandError: for an unknown env (with its close matches), before anything is written
     """
     from rl_zoo3 import train as zoo_train
 
@@ -122,6 +180,8 @@ def train_main(argv: list[str] | None = None) -> int:
     register()
     grid_args, argv = _grid_parser().parse_known_args(argv)
     check_params_values(argv)
+    if "-h" not in argv and "--help" not in argv:
+        check_env(argv)
     grid_point = None
     if grid_args.grid_point is not None:
         from sb3_lex.zoo.grid import load_grid
@@ -193,7 +253,9 @@ def enjoy_main(argv: list[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     check_params_values(argv)
-    with _replay_algos(), _argv("sb3-lex enjoy", argv):
+    if "-h" not in argv and "--help" not in argv:
+        check_env(argv)
+    with _replay_algos(), _argv("sb3-lex enjoy", argv), _model_lookup_errors("sb3-lex enjoy"):
         zoo_enjoy.enjoy()
     return 0
 
@@ -209,7 +271,9 @@ def record_video_main(argv: list[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     check_params_values(argv)
-    with _replay_algos(), _argv("sb3-lex record-video", argv):
+    if "-h" not in argv and "--help" not in argv:
+        check_env(argv)
+    with _replay_algos(), _argv("sb3-lex record-video", argv), _model_lookup_errors("sb3-lex record-video"):
         # rl_zoo3's record_video is a script (its code runs under ``if __name__ == "__main__"``)
         runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=False)
     return 0

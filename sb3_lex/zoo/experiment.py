@@ -11,11 +11,14 @@ The experiment manager of ``sb3-lex train``: rl_zoo3's ``ExperimentManager`` wit
 - ``n_bins`` in the Optuna search (a setting of the ``MultiDiscreteToBox`` env wrapper).
 """
 
+import collections.abc
 import copy
 import inspect
 import os
 import re
 import shutil
+import types
+import typing
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -168,6 +171,94 @@ def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> No
         raise HyperparameterError(f"{source}: policy_kwargs must be a mapping, got {policy_kwargs!r}")
 
 
+def constructor_annotations(algo_class: type) -> dict[str, Any]:
+    """
+    :param algo_class: an algorithm class
+    :return: the type hints of its constructor's arguments, following ``**kwargs`` to the base classes (the most
+        derived class's hint wins)
+    """
+    hints: dict[str, Any] = {}
+    for cls in algo_class.__mro__:
+        if "__init__" not in vars(cls) or cls is object:
+            continue
+        try:
+            found = typing.get_type_hints(cls.__init__)
+        except Exception:  # hints that do not resolve: nothing is checked for that class
+            found = {}
+        hints.update({key: value for key, value in found.items() if key not in hints and key != "return"})
+        if not any(p.kind == p.VAR_KEYWORD for p in inspect.signature(cls.__init__).parameters.values()):
+            break
+    return hints
+
+
+def value_matches(value: Any, annotation: Any) -> bool:
+    """
+    Whether a hyperparameter value can be what a constructor's type hint asks for, as rl_zoo3 hands it over: a
+    string may stand for a schedule (``"lin_0.001"``), a class or ``policy_kwargs`` (rl_zoo3 converts them), a list
+    for a tuple or sequence; the elements of containers are not checked.
+
+    :param value: the value
+    :param annotation: the type hint
+    :return: False only when the value cannot be of that type
+    """
+    origin, arguments = typing.get_origin(annotation), typing.get_args(annotation)
+    if annotation is Any or annotation is inspect.Parameter.empty:
+        return True
+    if origin in (typing.Union, types.UnionType):
+        return any(value_matches(value, argument) for argument in arguments)
+    if annotation is type(None):
+        return value is None
+    if origin is typing.Literal:
+        return value in arguments
+    if annotation is bool:
+        return isinstance(value, bool)
+    if annotation is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if annotation is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if annotation is str:
+        return isinstance(value, str)
+    if annotation is type or origin is type or origin is collections.abc.Callable or annotation is collections.abc.Callable:
+        return callable(value) or isinstance(value, str)
+    if origin in (dict, collections.abc.Mapping):
+        return isinstance(value, dict | str)
+    if origin in (tuple, list, collections.abc.Sequence):
+        return isinstance(value, list | tuple)
+    if isinstance(annotation, type):
+        return isinstance(value, (annotation, str))
+    return True
+
+
+def _hint_text(annotation: Any) -> str:
+    text = getattr(annotation, "__name__", None) if isinstance(annotation, type) else None
+    return text or str(annotation).replace("typing.", "").replace("collections.abc.", "")
+
+
+def check_params_types(algo: str, custom: dict[str, Any], source: str) -> None:
+    """
+    Check the ``-params`` values against the algorithm's constructor before anything is built, so that a value the
+    model would reject is named with its key and its origin.
+
+    :param algo: a key of rl_zoo3's ``ALGOS``
+    :param custom: the ``-params`` values (already evaluated by rl_zoo3)
+    :param source: where they come from, for messages
+    :raises HyperparameterError: naming the key, the value, its type and the type the constructor takes
+    """
+    algo_class = ALGOS[algo]
+    hints = constructor_annotations(algo_class)
+    for key, value in custom.items():
+        if key in hints and not value_matches(value, hints[key]):
+            hint = ""
+            if hints[key] is int and isinstance(value, float) and value.is_integer():
+                hint = f" (write {int(value)})"
+            elif isinstance(value, str):
+                hint = " (a string: drop the quotes for a number or a boolean)"
+            raise HyperparameterError(
+                f"{source}: {key}={value!r} is a {type(value).__name__}, but {algo_class.__name__} takes {key} as "
+                f"{_hint_text(hints[key])}{hint}"
+            )
+
+
 def with_n_bins(env_wrapper: Any, n_bins: int) -> list[Any]:
     """
     :param env_wrapper: an ``env_wrapper`` value with a ``MultiDiscreteToBox`` entry
@@ -253,8 +344,14 @@ class LexExperimentManager(ExperimentManager):
             self.tensorboard_log = self.save_path
 
     # --- reading and checking ------------------------------------------------------------------------------------
+    @property
+    def _params_source(self) -> str:
+        return f"-params of sb3-lex train --algo {self.algo}"
+
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         if self.grid_point is not None:
+            if self.custom_hyperparams:
+                check_params_types(self.algo, self.custom_hyperparams, self._params_source)
             hyperparams = copy.deepcopy(self.grid_point[1])
             hyperparams.update(self.custom_hyperparams or {})
             if self.env_kwargs:
@@ -263,9 +360,8 @@ class LexExperimentManager(ExperimentManager):
         else:
             if self.custom_hyperparams:
                 # -params keys are checked with the file's, but name their own source
-                check_hyperparams(
-                    self.algo, {"n_timesteps": 0, **self.custom_hyperparams}, f"-params of sb3-lex train --algo {self.algo}"
-                )
+                check_hyperparams(self.algo, {"n_timesteps": 0, **self.custom_hyperparams}, self._params_source)
+                check_params_types(self.algo, self.custom_hyperparams, self._params_source)
             if not Path(self.config).is_file() and self.config.endswith((".yml", ".yaml")):
                 raise HyperparameterError(f"The hyperparameter file {self.config} does not exist")
             hyperparams, saved = super().read_hyperparameters()
@@ -301,9 +397,17 @@ class LexExperimentManager(ExperimentManager):
                     path.rmdir()
             if isinstance(error, HyperparameterError) or not isinstance(error, Exception):
                 raise
+            given = ""
+            if self.custom_hyperparams:
+                values = ", ".join(f"{key}={value!r}" for key, value in self.custom_hyperparams.items())
+                text = str(error)
+                suspects = [key for key, value in self.custom_hyperparams.items() if key in text or repr(value) in text]
+                given = f" and the -params values {values}"
+                if suspects:
+                    given += f" (the error names -params {', '.join(suspects)})"
             raise HyperparameterError(
-                f"Could not set up {self.algo} on {self.env_name.gym_id} with the hyperparameters of {self.source}: "
-                f"{type(error).__name__}: {error}"
+                f"Could not set up {self.algo} on {self.env_name.gym_id} with the hyperparameters of {self.source}"
+                f"{given}: {type(error).__name__}: {error}"
             ) from error
 
     def create_callbacks(self) -> None:
