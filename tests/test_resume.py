@@ -177,7 +177,7 @@ KILLED_WHILE_WRITING = textwrap.dedent(
 def test_a_run_killed_while_writing_a_checkpoint_resumes_as_the_run_never_killed(tmp_path, one_thread):
     from stable_baselines3.common.monitor import Monitor
 
-    from sb3_lex.analysis.load import load_run, read_event_file
+    from sb3_lex.analysis.load import read_event_file
     from sb3_lex.common.callbacks import RewardComponentsCallback
 
     # the run that was never killed
@@ -201,11 +201,50 @@ def test_a_run_killed_while_writing_a_checkpoint_resumes_as_the_run_never_killed
     model = load_checkpoint(checkpoint, LexDQN, DummyVecEnv([lambda: Monitor(LexChoiceEnv())]))
     resume_learning(model, TOTAL, callback=[RewardComponentsCallback()], log_interval=4)
     assert read_event_file(events).scalars["episode/reward"].steps.max() == 300  # cut at the checkpoint
-    runs = [load_run(path) for path in (tmp_path / "expected", folder)]
+    _assert_same_curves(tmp_path / "expected", folder)
+
+
+def _assert_same_curves(expected, folder):
+    """Every curve but the wall-clock ones: the same steps and values, the episode counts and running means included."""
+    from sb3_lex.analysis.load import load_run
+
+    runs = [load_run(path) for path in (expected, folder)]
     assert [problem.kind for problem in runs[1].problems] == ["no params"]  # no damaged file, nothing purged
     tags = sorted(tag for tag in runs[0].scalars if not tag.startswith("time/"))
     assert tags == sorted(tag for tag in runs[1].scalars if not tag.startswith("time/")) and "episode/loss_obj1" in tags
-    for tag in tags:  # every curve: the same steps and values, the episode counts and running means included
+    for tag in tags:
         np.testing.assert_array_equal(runs[1].scalars[tag].steps, runs[0].scalars[tag].steps, err_msg=tag)
         np.testing.assert_array_equal(runs[1].scalars[tag].values, runs[0].scalars[tag].values, err_msg=tag)
     assert len(runs[1].scalars["episode/reward"].steps) == TOTAL // 5
+
+
+def test_a_run_stopped_by_a_signal_checkpoints_at_a_rollout_start_and_resumes_exactly(tmp_path, one_thread):
+    from stable_baselines3.common.monitor import Monitor
+
+    from sb3_lex.common.callbacks import RewardComponentsCallback
+
+    class StopAt(BaseCallback):  # what the benchmark's worker does on SIGINT / SIGTERM
+        def __init__(self, checkpoints: ResumableCheckpointCallback, step: int) -> None:
+            super().__init__()
+            self.checkpoints, self.step = checkpoints, step
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == self.step:
+                self.checkpoints.request_stop()
+            return True
+
+    def run(folder, stop_at=None):
+        model = LexDQN("MlpPolicy", Monitor(LexChoiceEnv()), tensorboard_log=str(folder), **SETTINGS)
+        checkpoints = ResumableCheckpointCallback(save_freq=100, save_path=str(folder / "checkpoints"))
+        extra = [] if stop_at is None else [StopAt(checkpoints, stop_at)]
+        model.learn(TOTAL, callback=[RewardComponentsCallback(), checkpoints, *extra], log_interval=4)
+        return model
+
+    run(tmp_path / "expected")
+    stopped = run(tmp_path / "stopped", stop_at=237)
+    checkpoint = latest_checkpoint(tmp_path / "stopped")
+    # the checkpoint of the next rollout's start (train_freq=4), and the step taken after it is not kept
+    assert checkpoint.num_timesteps == 240 and stopped.num_timesteps == 241
+    model = load_checkpoint(checkpoint, LexDQN, DummyVecEnv([lambda: Monitor(LexChoiceEnv())]))
+    resume_learning(model, TOTAL, callback=[RewardComponentsCallback()], log_interval=4)
+    _assert_same_curves(tmp_path / "expected", tmp_path / "stopped")

@@ -47,8 +47,12 @@ def _on_signal(signum: int, frame: Any) -> None:
     # training: StopOnSignal ends it at the end of this step, so that the checkpoint is consistent
 
 
-def stop_on_signal_callback() -> Any:
-    """:return: a callback that ends training cleanly at the end of the step where a stop signal arrived"""
+def stop_on_signal_callback(checkpoints: Any = None) -> Any:
+    """
+    :param checkpoints: the run's :class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`
+    :return: a callback that ends training cleanly when a stop signal arrives: at the next rollout's start, after
+        the checkpoint written there (without a checkpoint callback: at the end of the step)
+    """
     from stable_baselines3.common.callbacks import BaseCallback
 
     class StopOnSignal(BaseCallback):
@@ -56,7 +60,12 @@ def stop_on_signal_callback() -> Any:
             _Stop.training = True
 
         def _on_step(self) -> bool:
-            return _Stop.signal is None  # False: SB3 ends learn(), callbacks' on_training_end write the checkpoint
+            if _Stop.signal is None:
+                return True
+            if checkpoints is None:
+                return False  # SB3 ends learn(), callbacks' on_training_end write the checkpoint
+            checkpoints.request_stop()
+            return True
 
         def _on_training_end(self) -> None:
             _Stop.training = False
@@ -110,15 +119,17 @@ def benchmark_manager(run_folder: Path) -> type:
 
         def create_callbacks(self) -> None:
             super().create_callbacks()
+            checkpoints = None
             for callback in self.callbacks:
                 if isinstance(callback, ResumableCheckpointCallback):
+                    checkpoints = callback
                     # a checkpoint to resume from needs the buffer (without --save-replay-buffer's extra final copy),
                     # and the checkpoint before it keeps its own, for when the newest one is found damaged
                     callback.save_replay_buffer = True
                     callback.keep_replay_buffers = KEPT_CHECKPOINTS
                 elif isinstance(callback, CheckpointCallback):
                     raise TypeError(f"{type(callback).__name__} checkpoints cannot be resumed in place")
-            self.callbacks.append(stop_on_signal_callback())
+            self.callbacks.append(stop_on_signal_callback(checkpoints))
 
         def learn(self, model: Any) -> None:
             if self.continue_training and not _continue_episode_budget(self.callbacks, model):

@@ -131,13 +131,15 @@ class ResumableCheckpointCallback(CheckpointCallback):
         self.save_resume_state = save_resume_state
         self._last_saved_step: int | None = None
         self._due = False
+        self._stop_requested = self._stopping = False
 
-    def save_checkpoint(self) -> Path:
+    def save_checkpoint(self, with_envs: bool = True) -> Path:
         """
         Write a checkpoint of the model now: the TensorBoard writer flushed first (what was logged up to now is on
         disk), then the replay buffer, the VecNormalize statistics, the resume state and, last, the model's zip;
         then the companions of the checkpoints that are no longer kept are removed.
 
+        :param with_envs: save the training envs in the resume state (False: they restart when it is resumed)
         :return: the model's zip
         """
         model_path = self._checkpoint_path(extension="zip")
@@ -150,7 +152,7 @@ class ResumableCheckpointCallback(CheckpointCallback):
         if self.save_vecnormalize and vec_normalize is not None:
             _save_atomically(vec_normalize.save, self._checkpoint_path("vecnormalize_", extension="pkl"))
         if self.save_resume_state:
-            state = capture_resume_state(self.model, self.locals.get("callback"))
+            state = capture_resume_state(self.model, self.locals.get("callback"), with_envs)
             _save_atomically(lambda path: _write_pickle(state, path), self._checkpoint_path(RESUME_STATE, extension="pkl"))
         _save_atomically(self.model.save, model_path)
         self._last_saved_step = self.num_timesteps
@@ -183,7 +185,17 @@ class ResumableCheckpointCallback(CheckpointCallback):
         self.n_calls = self.model.num_timesteps // max(1, self.model.n_envs)
         self._last_saved_step = self.model.num_timesteps if self.model.num_timesteps > 0 else None
 
+    def request_stop(self) -> None:
+        """
+        End training cleanly (a stop signal): at the next rollout's start a checkpoint is written, everything in it
+        belonging to the same step, and training ends at the step after it (that step is not kept, the checkpoint
+        is the run's state).
+        """
+        self._stop_requested = True
+
     def _on_step(self) -> bool:
+        if self._stopping:
+            return False  # SB3 ends learn() before it stores this step: the checkpoint written before it stands
         # SB3 calls back before it stores the step's transition and updates its counters and epsilon: the checkpoint
         # waits for the next rollout's start, when the buffer, the episode count and epsilon all match num_timesteps
         if self.n_calls % self.save_freq == 0:
@@ -191,13 +203,18 @@ class ResumableCheckpointCallback(CheckpointCallback):
         return True
 
     def _on_rollout_start(self) -> None:
-        if self._due:
+        if self._due or self._stop_requested:
             self._due = False
             self.save_checkpoint()
+            self._stopping = self._stop_requested
 
     def _on_training_end(self) -> None:
-        if self._last_saved_step != self.num_timesteps:
-            self.save_checkpoint()
+        if self._stopping or self._last_saved_step == self.num_timesteps:
+            return
+        # training ended inside a rollout (another callback stopped it): the last step's transition was not stored,
+        # so the envs (one step further) are not saved with this checkpoint: they restart when it is resumed
+        new_obs = self.locals.get("new_obs")
+        self.save_checkpoint(with_envs=new_obs is None or new_obs is getattr(self.model, "_last_obs", None))
 
 
 @dataclass(frozen=True)
@@ -466,13 +483,14 @@ def _stateful_callbacks(callback: Any) -> dict[str, Any]:
     return found
 
 
-def capture_resume_state(model: BaseAlgorithm, callback: Any = None) -> dict[str, Any]:
+def capture_resume_state(model: BaseAlgorithm, callback: Any = None, with_envs: bool = True) -> dict[str, Any]:
     """
     What a checkpoint needs besides the model, its replay buffer and VecNormalize statistics for the resumed run to be
     the run that was never killed (see the module's docstring).
 
     :param model: the model being trained
     :param callback: its callbacks (a list, ``CallbackList`` or callback): those with ``resume_state()`` are saved
+    :param with_envs: save the training envs (False: the model's last step was not stored, its envs are a step ahead)
     :return: the state (plain pickle: built-in types, numpy arrays and bytes)
     """
     logger = model.logger
@@ -491,7 +509,7 @@ def capture_resume_state(model: BaseAlgorithm, callback: Any = None) -> dict[str
             "episode_starts": getattr(model, "_last_episode_starts", None),
             "original_obs": getattr(model, "_last_original_obs", None),
         },
-        "envs": env_states(model.env),
+        "envs": env_states(model.env) if with_envs else {"why": "training ended inside a step that was not stored"},
         "logger": {
             "values": {key: value for key, value in logger.name_to_value.items() if isinstance(value, scalar)},
             "counts": dict(logger.name_to_count),
