@@ -18,8 +18,9 @@ A run killed after its checkpoint at step S and resumed from it is the run that 
   the callbacks that keep one (:class:`~sb3_lex.common.callbacks.RewardComponentsCallback`'s running means,
   :class:`~sb3_lex.evaluation.LexEvalCallback`'s evaluation env). Restored, the resumed run draws the same random
   numbers as the uninterrupted one, so a run on CPU gives the same curves. Envs that do not pickle faithfully
-  (gymnasium's MuJoCo envs, whose ``EzPickle`` rebuilds a fresh env) restart at S with a new episode: the curves
-  after S are then another draw of the same run, and the episode under way at S is lost (the others are kept);
+  (gymnasium's MuJoCo envs, whose ``EzPickle`` rebuilds a fresh env; a wrapper holding local functions, such as
+  :class:`~sb3_lex.MultiObjectiveReward`) restart at S with a new episode: the curves after S are then another draw
+  of the same run, and the episode under way at S is lost (the others are kept);
 - callbacks that count calls (checkpoints, evaluations) count from S, so they fall on the same steps.
 """
 
@@ -35,7 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-import cloudpickle
 import gymnasium as gym
 import numpy as np
 import torch as th
@@ -382,13 +382,13 @@ def _none() -> None:
     return None
 
 
-class _EnvPickler(cloudpickle.CloudPickler):
-    """cloudpickle, with a ``Monitor``'s open results file left out (the resumed run's Monitor gets its own)."""
+class _EnvPickler(pickle.Pickler):
+    """pickle, with a ``Monitor``'s open results file left out (the resumed run's Monitor gets its own)."""
 
     def reducer_override(self, obj: Any) -> Any:
         if isinstance(obj, ResultsWriter):
             return _none, ()
-        return super().reducer_override(obj)
+        return NotImplemented
 
 
 def _dumps_env(env: gym.Env) -> bytes:
@@ -414,12 +414,12 @@ def _monitor(env: gym.Env) -> Monitor | None:
 def env_states(venv: VecEnv | None) -> dict[str, Any]:
     """
     The state of a vectorised env's sub-envs, to carry an env over a restart: each sub-env of a ``DummyVecEnv``
-    pickled (cloudpickle; a ``Monitor``'s open file left out) with the seeds and options of its next reset.
+    pickled (a ``Monitor``'s open file left out) with the seeds and options of its next reset.
 
     :param venv: the env (``VecNormalize`` and other wrappers are looked through)
     :return: ``{"envs": [bytes, ...], "seeds": ..., "options": ...}``, or ``{"why": ...}`` when the envs cannot be
         carried over: not a ``DummyVecEnv`` (sub-processes), an env whose pickle rebuilds a fresh env (gymnasium's
-        ``EzPickle``, e.g. the MuJoCo envs) or that does not pickle
+        ``EzPickle``, e.g. the MuJoCo envs) or that does not pickle (a lambda in a wrapper, an open file)
     """
     dummy = _dummy_vec_env(venv)
     if dummy is None:
