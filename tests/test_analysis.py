@@ -1,9 +1,12 @@
 """Tests of sb3_lex.analysis on synthetic runs written with SB3's logger, in the rl_zoo3 and the original layouts."""
 
+import dataclasses
 import html
 import json
 import math
+import re
 import shutil
+from html.parser import HTMLParser
 from pathlib import Path
 
 import matplotlib
@@ -453,3 +456,204 @@ def test_the_html_page_renders_plain_data():
     assert "lex &lt;1&gt;" in text and "<h3>Reward [HLT,FWD]</h3>" in text and "1 skipped" in text
     assert "<p>test_phase/FWD: IQM 1 [0, 2], mean 1</p>" in text and "common end step: 100" in text
     assert "No comparison" in text and '<td class="warn">gap</td>' in text and "<p>No figures.</p>" in text
+
+
+# --- the tables a person reads: no repeated column, no None / nan --------------------------------------------------
+
+
+class _Tables(HTMLParser):
+    """The tables of an HTML page: (header cells, body cells) each, and the text of the heading before each."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tables: list[dict] = []
+        self.heading = ""
+        self._cell: list[str] | None = None
+        self._in_heading = False
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("h2", "h3"):
+            self._in_heading, self.heading = True, ""
+        elif tag == "table":
+            self.tables.append({"heading": self.heading, "headers": [], "cells": []})
+        elif tag in ("td", "th") and self.tables:
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in ("h2", "h3"):
+            self._in_heading = False
+        elif tag in ("td", "th") and self._cell is not None:
+            self.tables[-1]["headers" if tag == "th" else "cells"].append("".join(self._cell).strip())
+            self._cell = None
+
+    def handle_data(self, data):
+        if self._in_heading:
+            self.heading += data
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def html_tables(page: str) -> list[dict]:
+    parser = _Tables()
+    parser.feed(page)
+    return parser.tables
+
+
+def markdown_tables(text: str) -> list[tuple[list[str], list[list[str]]]]:
+    """(header, rows) of each Markdown table (pipes escaped as \\| stay in their cell)."""
+    tables, lines = [], [line for line in text.splitlines()]
+    for i, line in enumerate(lines):
+        if line.startswith("|---") and i > 0:
+            split = lambda row: [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", row)[1:-1]]  # noqa: E731
+            body = []
+            for row in lines[i + 1 :]:
+                if not row.startswith("|"):
+                    break
+                body.append(split(row))
+            tables.append((split(lines[i - 1]), body))
+    return tables
+
+
+MISSING_TEXTS = {"None", "nan", "NaN", "<NA>", "NaT", ""}
+
+
+def assert_no_missing_text(cells: list[str], where: str) -> None:
+    bad = [cell for cell in cells if cell in MISSING_TEXTS or re.search(r"\b(None|nan|NaN)\b", cell)]
+    assert not bad, f"{where}: cells {bad[:5]}"
+
+
+@pytest.fixture(scope="module")
+def session_report(tmp_path_factory):
+    """The original study's session layout (events and .params in <label>/): each run named by its label, and runs
+    that log no episode/* keys (no episode count)."""
+    root = tmp_path_factory.mktemp("sessions")
+    for label, algo, objectives, level in (
+        (STUDY_BIN, "binned_dqn", "[ORG] [HLT]", 1.0),
+        (STUDY_LEX, "lex_dqn", "[HLT,5FWD,CST]", 2.0),
+    ):
+        write_synthetic_run(root / "study", label, layout="session", env="Ant", algo=algo, objectives=objectives,
+                            n_episodes=EPISODES, level=level, per_episode=False)  # fmt: skip
+    out = root / "report"
+    report = write_report([root / "study"], out, ReportOptions(reps=200, formats=["png"], max_paths=2), jobs=1, progress=False)
+    return report, out
+
+
+def test_session_layout_runs_are_named_like_their_group(session_report):
+    report, out = session_report
+    table = report.runs_table
+    # the data keep every column (runs.csv too): each run is its own group, and no run has an episode count
+    assert list(table["run"]) == list(table["group"]) and set(table["run"]) == {STUDY_BIN, STUDY_LEX}
+    assert table["episodes"].isna().all()
+    assert {"run", "group", "episodes"} <= set(pd.read_csv(out / "tables" / "runs.csv").columns)
+
+
+def test_runs_markdown_has_no_repeated_column_and_no_missing_text(session_report):
+    _, out = session_report
+    [(header, rows)] = markdown_tables((out / "tables" / "runs.md").read_text(encoding="utf-8"))
+    assert "group" not in header and len(header) == len(set(header)), header
+    assert len(rows) == 2 and all(len(row) == len(header) for row in rows)
+    assert {row[header.index("run")] for row in rows} == {STUDY_BIN, STUDY_LEX}
+    assert [row[header.index("episodes")] for row in rows] == ["\u2014", "\u2014"]  # an em dash, not None
+    for name in ("runs", "groups", "improvement", "problems"):
+        for _, rows in markdown_tables((out / "tables" / f"{name}.md").read_text(encoding="utf-8")):
+            assert_no_missing_text([cell for row in rows for cell in row], f"{name}.md")
+
+
+def test_report_page_has_no_repeated_column_and_no_missing_text(session_report):
+    _, out = session_report
+    tables = html_tables((out / "report.html").read_text(encoding="utf-8"))
+    runs = [t for t in tables if t["heading"].startswith("Runs by")]
+    assert len(runs) == 1
+    headers = runs[0]["headers"]
+    assert "run" in headers and "group" not in headers and len(headers) == len(set(headers)), headers
+    assert runs[0]["cells"][headers.index("episodes")] == "\u2014"
+    for table in tables:
+        assert_no_missing_text(table["cells"], f"table under {table['heading']!r}")
+
+
+def test_runs_table_keeps_the_group_where_it_differs_from_the_run(runs_folder, tmp_path):
+    out = tmp_path / "report"
+    write_report([runs_folder], out, ReportOptions(metrics=FAST_METRICS, reps=100, formats=["png"], max_paths=0),
+                 jobs=1, progress=False)  # fmt: skip
+    [(header, rows)] = markdown_tables((out / "tables" / "runs.md").read_text(encoding="utf-8"))
+    assert header[:3] == ["rank", "run", "group"]
+    assert_no_missing_text([cell for row in rows for cell in row], "runs.md")
+    # the study run without params has no seed: an em dash
+    seeds = {row[header.index("run")]: row[header.index("seed")] for row in rows}
+    assert seeds[next(name for name in seeds if STUDY_LEX in name)] == "\u2014"
+    page = (out / "report.html").read_text(encoding="utf-8")
+    for table in html_tables(page):
+        assert_no_missing_text(table["cells"], f"table under {table['heading']!r}")
+
+
+def test_cell_text_and_repeated_columns():
+    from sb3_lex.analysis.cells import MISSING, cell_text, drop_repeated_columns
+    from sb3_lex.analysis.report import interval_text
+
+    for missing in (None, float("nan"), np.nan, np.float32("nan"), pd.NA, pd.NaT, "None", "nan", "NaN", "", "  "):
+        assert cell_text(missing) == MISSING == "\u2014", missing
+    assert [cell_text(v) for v in (3.0, 1234567.0, 0.123456, np.int64(5), 2.5e-7, True, "[HLT]")] == [
+        "3", "1234567", "0.1235", "5", "2.5e-07", "True", "[HLT]"
+    ]  # fmt: skip
+    assert interval_text(float("nan"), float("nan"), float("nan"), 3) == MISSING
+    assert interval_text(2.0, float("nan"), 3.0, 2) == "2"
+    frame = pd.DataFrame({"run": ["a", "b"], "group": ["a", "b"], "seed": [1, 2], "rank": [1, 2]})
+    assert list(drop_repeated_columns(frame, ["group"]).columns) == ["run", "seed", "rank"]
+    assert list(drop_repeated_columns(frame.assign(group=["a", "c"]), ["group"]).columns) == ["run", "group", "seed", "rank"]
+    assert list(drop_repeated_columns(frame, []).columns) == ["run", "group", "seed", "rank"]  # equal numbers stay
+    with pytest.raises(KeyError, match="no column 'colour'"):
+        drop_repeated_columns(frame, ["colour"])
+
+
+# --- videos in the report -------------------------------------------------------------------------------------------
+
+
+def _write_gif(path: Path, frames: int = 3, size: tuple[int, int] = (32, 24)) -> Path:
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = [Image.new("RGB", size, (40 * i, 120, 200)) for i in range(frames)]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=100, loop=0)
+    return path
+
+
+def _write_mp4(path: Path) -> Path:
+    import imageio.v2 as imageio
+
+    frames = [np.full((32, 32, 3), 30 * i, dtype=np.uint8) for i in range(6)]
+    imageio.mimwrite(str(path), frames, fps=5, codec="libx264", macro_block_size=1)
+    return path
+
+
+def test_report_shows_the_videos_of_the_runs_and_the_input(tmp_path):
+    runs = tmp_path / "runs"
+    lex = write_synthetic_run(runs, LEX_LABEL, algo="lex_dqn", objectives="[HLT,5FWD,CST]", n_episodes=20, test_episodes=0)
+    gif = _write_gif(lex / "videos" / "walk.gif")
+    mp4 = _write_mp4(runs / "side_by_side.mp4")  # in the input, outside every run
+    options = ReportOptions(metrics=["episode/reward"], reps=50, formats=["png"], max_paths=0)
+    out = runs / "report"  # inside the input, as sb3-lex benchmark writes it
+    write_report([runs], out, options, jobs=1, progress=False)
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert page.count("data:image/gif;base64,") == 1 and page.count('src="data:video/mp4;base64,') == 1
+    assert f"run {lex.name}" in page and "walk.gif" in page and "side_by_side.mp4" in page and "Videos (2)" in page
+    summary = json.loads((out / "summary.json").read_text())
+    assert [(Path(v["path"]).name, v["run"], v["inline"]) for v in summary["videos"]] == [
+        ("walk.gif", lex.name, True), ("side_by_side.mp4", None, True)
+    ]  # fmt: skip
+
+    # larger than the inline limit: copied next to the page and linked; a video below the output is never taken
+    _write_gif(out / "old" / "copy.gif")
+    write_report([runs], out, dataclasses.replace(options, inline_video_mb=0), jobs=1, progress=False)
+    page = (out / "report.html").read_text(encoding="utf-8")
+    summary = json.loads((out / "summary.json").read_text())
+    assert [v["inline"] for v in summary["videos"]] == [False, False] and "copy.gif" not in page
+    for video in summary["videos"]:
+        assert (out / video["copy"]).read_bytes() == Path(video["path"]).read_bytes()
+        assert f'href="{video["copy"]}"' in page
+    assert gif.is_file() and mp4.is_file()
+    # --no-videos leaves them out
+    argv = [str(runs), "-o", str(tmp_path / "plain"), "--metrics", "episode/reward", "--reps", "50", "--formats", "png",
+            "--max-paths", "0", "--no-videos", "--no-progress", "--jobs", "1"]  # fmt: skip
+    assert report_main(argv) == 0
+    plain = (tmp_path / "plain" / "report.html").read_text(encoding="utf-8")
+    assert "Videos (0)" in plain and "data:image/gif" not in plain and "sb3-lex gif" in plain

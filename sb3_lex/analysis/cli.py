@@ -72,6 +72,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-paths", type=int, default=20, help="test episodes per run in the xy-path figures")
     parser.add_argument("--formats", nargs="+", default=["png", "svg"], choices=["png", "svg", "pdf"], help="figure formats")
     parser.add_argument(
+        "--no-videos", action="store_true", help="leave out the videos (GIF, MP4) found in the runs and the input folders"
+    )
+    parser.add_argument(
+        "--inline-video-mb",
+        type=float,
+        default=10.0,
+        metavar="MB",
+        help="a video up to this size goes inline in report.html; a larger one is copied to OUT/videos/ and linked "
+        "(0: link every video; default 10)",
+    )
+    parser.add_argument(
         "--reader", choices=["fast", "tbparse"], default="fast", help="event-file reader (tbparse: the reference, slower)"
     )
     parser.add_argument("--jobs", type=int, default=None, help="loader processes (default: the CPU count)")
@@ -106,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         max_paths=args.max_paths,
         formats=args.formats,
+        videos=not args.no_videos,
+        inline_video_mb=args.inline_video_mb,
     )
     from sb3_lex.common.errors import CommandError, check_writable, write_error_message
 

@@ -1,5 +1,6 @@
 """
-One self-contained HTML page: figures inline (base64), tables, groups under their reward tags, the problems.
+One self-contained HTML page: figures inline (base64), tables, groups under their reward tags, the videos of the runs
+(GIF and MP4, inline up to a size), the problems.
 
 The renderer takes plain data, a :class:`Page` that :mod:`sb3_lex.analysis.report` fills (text, numbers, pandas
 frames, figure files), so that it knows nothing of the report's analysis.
@@ -18,9 +19,10 @@ from typing import Any
 import pandas as pd
 
 from sb3_lex.analysis.aggregate import lower_is_better
+from sb3_lex.analysis.cells import cell_text, readable_table
 from sb3_lex.analysis.plot import slug
 
-__all__ = ["GroupCard", "Page", "ProblemRow", "RunRow", "render_html"]
+__all__ = ["GroupCard", "Page", "ProblemRow", "RunRow", "VideoItem", "render_html"]
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,21 @@ class GroupCard:
     paths_figure: Path | None = None
 
 
+@dataclass(frozen=True)
+class VideoItem:
+    """
+    One video of the runs (a GIF or an MP4), as the page shows it.
+
+    :param path: the file whose bytes go inline, base64 (None: the page shows it from ``href``)
+    :param caption: what it shows (the run, the file)
+    :param href: where the page finds it, relative to the page (used when ``path`` is None)
+    """
+
+    path: Path | None
+    caption: str
+    href: str | None = None
+
+
 @dataclass
 class Page:
     """
@@ -90,6 +107,7 @@ class Page:
     :param improvement: the probability of improvement of lexicographic over scalar groups, as text (empty: none)
     :param figures: metric -> its figure file
     :param sheet: the composite sheet, None when there is none
+    :param videos: the videos found in the runs and the report's input
     """
 
     meta: str
@@ -102,9 +120,11 @@ class Page:
     improvement: pd.DataFrame = field(default_factory=pd.DataFrame)
     figures: dict[str, Path] = field(default_factory=dict)
     sheet: Path | None = None
+    videos: list[VideoItem] = field(default_factory=list)
 
 
-_MIME = {".png": "image/png", ".svg": "image/svg+xml", ".pdf": "application/pdf"}
+_MIME = {".png": "image/png", ".svg": "image/svg+xml", ".pdf": "application/pdf", ".gif": "image/gif"}
+_VIDEO_MIME = {".mp4": "video/mp4", ".webm": "video/webm"}
 _STYLE = """
 body{font-family:system-ui,Segoe UI,Roboto,sans-serif;margin:1.5em auto;max-width:1300px;color:#222;padding:0 1em}
 h1{margin-bottom:.2em} h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:2em} h3{margin-bottom:.3em}
@@ -114,7 +134,7 @@ th{background:#f3f3f3} tr:nth-child(even){background:#fafafa}
 .card{border:1px solid #ccc;border-radius:6px;padding:.6em 1em;margin:.8em 0;background:#fcfcfc}
 .tag{display:inline-block;background:#e8eef7;border-radius:4px;padding:0 .4em;margin:0 .2em .2em 0;font-size:.85em}
 .lex{background:#e3f4e1} .warn{color:#a40000} .skipped{background:#fde8e8} .trimmed{background:#fff4d6}
-figure{margin:1em 0} figcaption{font-size:.85em;color:#555} img{max-width:100%}
+figure{margin:1em 0} figcaption{font-size:.85em;color:#555} img,video{max-width:100%}
 """
 
 
@@ -129,9 +149,10 @@ def _image(path: Path, alt: str) -> str:
 
 
 def _table(frame: pd.DataFrame) -> str:
+    # every cell as text, a missing value as an em dash (sb3_lex.analysis.cells): no None or nan on the page
     if frame.empty:
         return "<p>(none)</p>"
-    return frame.to_html(index=False, na_rep="", float_format=lambda v: f"{v:.4g}", border=0, escape=True)
+    return readable_table(frame).to_html(index=False, border=0, escape=True)
 
 
 def _problems(problems: list[ProblemRow]) -> str:
@@ -153,12 +174,12 @@ def _problems(problems: list[ProblemRow]) -> str:
 
 
 def _group_card(page: Page, group: GroupCard) -> str:
-    badges = "".join(f'<span class="tag">{_e(k)}: {_e(v)}</span>' for k, v in group.tags.items())
+    badges = "".join(f'<span class="tag">{_e(k)}: {_e(cell_text(v))}</span>' for k, v in group.tags.items())
     kind_class = "tag lex" if group.kind == "lexicographic" else "tag"
     stats_line = f"<p>{_e(page.rank_metric)}: {_e(group.rank_scores)}</p>" if group.rank_scores is not None else ""
     rows = "".join(
-        f"<tr><td>{_e(r.name)}</td><td>{_e(r.seed)}</td><td>{_e(r.source)}</td>"
-        f'<td class="{"warn" if r.problems else ""}">{_e("; ".join(r.problems))}</td></tr>'
+        f"<tr><td>{_e(r.name)}</td><td>{_e(cell_text(r.seed))}</td><td>{_e(cell_text(r.source))}</td>"
+        f'<td class="{"warn" if r.problems else ""}">{_e(cell_text("; ".join(r.problems)))}</td></tr>'
         for r in group.runs
     )
     path_html = (
@@ -167,7 +188,7 @@ def _group_card(page: Page, group: GroupCard) -> str:
     return (
         f'<div class="card" id="group-{_e(slug(group.name))}"><h3>{_e(group.name)}</h3>'
         f'<span class="{kind_class}">{_e(group.kind)}</span>{badges}<span class="tag">runs: {len(group.runs)}</span>'
-        f'<span class="tag">common end step: {_e(group.end_step)}</span>{stats_line}'
+        f'<span class="tag">common end step: {_e(cell_text(group.end_step))}</span>{stats_line}'
         f"<table><tr><th>run</th><th>seed</th><th>tags from</th><th>problems</th></tr>{rows}</table>{path_html}</div>"
     )
 
@@ -193,6 +214,34 @@ def _improvement(table: pd.DataFrame) -> str:
     return _table(table)
 
 
+def _video(item: VideoItem) -> str:
+    """A GIF as an image, an MP4 / WebM as a video: inline (base64) when the item has a file, else by its link."""
+    suffix = (item.path.suffix if item.path is not None else Path(item.href or "").suffix).lower()
+    mime = _VIDEO_MIME.get(suffix, _MIME.get(suffix, "application/octet-stream"))
+    if item.path is not None:
+        source = f"data:{mime};base64,{base64.b64encode(item.path.read_bytes()).decode('ascii')}"
+        link = ""
+    else:
+        source = item.href or ""
+        link = f' (<a href="{_e(source)}">{_e(source)}</a>)'
+    caption = f"<figcaption>{_e(item.caption)}{link}</figcaption>"
+    if suffix == ".gif":
+        return f'<figure><img alt="{_e(item.caption)}" src="{_e(source)}">{caption}</figure>'
+    return (
+        f'<figure><video controls muted loop playsinline preload="metadata" title="{_e(item.caption)}">'
+        f'<source type="{mime}" src="{_e(source)}"></video>{caption}</figure>'
+    )
+
+
+def _videos(videos: list[VideoItem]) -> str:
+    if not videos:
+        return (
+            "<p>No videos: none of the runs holds a GIF or an MP4. <code>sb3-lex gif RUN_A RUN_B -o RUN_A/ant.gif</code>"
+            " or <code>sb3-lex record-video</code> makes one.</p>"
+        )
+    return "".join(_video(item) for item in videos)
+
+
 def _figures(figures: dict[str, Path]) -> str:
     families: dict[str, list[str]] = defaultdict(list)
     for metric in figures:
@@ -216,15 +265,18 @@ def render_html(page: Page) -> str:
     :return: the HTML text
     """
     sheet_html = f"<figure>{_image(page.sheet, 'all metrics')}</figure>" if page.sheet is not None else "<p>No figures.</p>"
+    rank_metric = page.rank_metric if page.rank_metric is not None else "(no metric to rank by)"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>sb3_lex report</title><style>{_STYLE}</style></head><body>
 <h1>sb3_lex report</h1><p class="meta">{_e(page.meta)}</p>
 <nav><a href="#problems">Problems ({len(page.problems)})</a><a href="#groups">Groups</a><a href="#ranking">Ranking</a>
-<a href="#improvement">Probability of improvement</a><a href="#figures">Figures</a><a href="#sheet">Sheet</a></nav>
+<a href="#videos">Videos ({len(page.videos)})</a><a href="#improvement">Probability of improvement</a>
+<a href="#figures">Figures</a><a href="#sheet">Sheet</a></nav>
 <h2 id="problems">Problems</h2>{_problems(page.problems)}
 <h2 id="groups">Groups, by reward tags</h2>{_groups(page)}
-<h2 id="ranking">Ranking</h2><h3>Groups by {_e(page.rank_metric)}</h3>{_table(page.ranking)}
-<h3>Runs by {_e(page.rank_metric)} ({_e(page.rank_stat)})</h3>{_table(page.runs_table)}
+<h2 id="ranking">Ranking</h2><h3>Groups by {_e(rank_metric)}</h3>{_table(page.ranking)}
+<h3>Runs by {_e(rank_metric)} ({_e(page.rank_stat)})</h3>{_table(page.runs_table)}
+<h2 id="videos">Videos</h2>{_videos(page.videos)}
 <h2 id="improvement">Probability of improvement, lexicographic over scalar, per objective</h2>{_improvement(page.improvement)}
 <h2 id="figures">Figures</h2>{_figures(page.figures)}
 <h2 id="sheet">Sheet</h2>{sheet_html}

@@ -34,12 +34,14 @@ from sb3_lex.common.event_files import first_bad_record as _first_bad_record
 from sb3_lex.common.event_files import frame_records as _frame_records
 
 __all__ = [
+    "VIDEO_SUFFIXES",
     "Curve",
     "EventFileContents",
     "LoadProblem",
     "LoadResult",
     "Run",
     "find_runs",
+    "find_videos",
     "load_run",
     "load_runs",
     "read_event_file",
@@ -50,6 +52,8 @@ TEST_PHASE = "test_phase"
 #: Names of params files: the study's ``.params`` (or ``<name>.params``) and the package's params.{json,yml,yaml}
 PARAMS_NAMES = ("params.json", "params.yml", "params.yaml", ".params")
 READERS = ("fast", "tbparse")
+#: Files the report shows as videos (``sb3-lex gif``'s GIF, ``sb3-lex record-video``'s MP4)
+VIDEO_SUFFIXES = (".gif", ".mp4", ".webm")
 
 Severity = Literal["skipped", "trimmed", "note"]
 
@@ -112,6 +116,8 @@ class Run:
     :param test_summary: the test phase's ``summary.json``, None when absent
     :param trajectories_path: the test phase's ``trajectories.npz``, None when absent (read when plotted)
     :param problems: what was wrong with this run's files
+    :param videos: the GIF / MP4 / WebM files below the run's root (``videos/`` of ``sb3-lex record-video``, a GIF
+        of ``sb3-lex gif``), in path order
     """
 
     path: Path
@@ -122,6 +128,7 @@ class Run:
     test_summary: dict[str, Any] | None = None
     trajectories_path: Path | None = None
     problems: list[LoadProblem] = field(default_factory=list)
+    videos: list[Path] = field(default_factory=list)
 
     def scalar(self, tag: str) -> pd.Series:
         """
@@ -382,6 +389,24 @@ def find_runs(paths: Iterable[str | os.PathLike[str]]) -> tuple[dict[Path, list[
     return {root: sorted(set(files), key=lambda p: (p.name, str(p))) for root, files in runs.items()}, problems
 
 
+def find_videos(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
+    """
+    The videos below some folders.
+
+    :param paths: folders (any depth) or files; a file counts when its suffix is one of :data:`VIDEO_SUFFIXES`
+    :return: the video files (resolved, each once), in path order; missing paths give none
+    """
+    found: set[Path] = set()
+    for given in paths:
+        path = Path(given).resolve()
+        if path.is_file():
+            if path.suffix.lower() in VIDEO_SUFFIXES:
+                found.add(path)
+        elif path.is_dir():
+            found.update(p.resolve() for p in path.rglob("*") if p.suffix.lower() in VIDEO_SUFFIXES and p.is_file())
+    return sorted(found)
+
+
 # --- loading one run ------------------------------------------------------------------------------------------------
 
 
@@ -554,6 +579,7 @@ def load_run(
     run.scalars = _merge([c.scalars for c in contents if c.scalars]) if any(c.scalars for c in contents) else {}
     _load_test_phase(root_path, run)
     _load_benchmark_problems(root_path, run)
+    run.videos = find_videos([root_path])
     if not files:
         run.problems.append(LoadProblem(str(root_path), "no event files", "a run.json but no event file below it", "note"))
     return run

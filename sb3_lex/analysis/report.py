@@ -11,7 +11,16 @@ The report: select, group, aggregate, then write figures, tables and one self-co
     report/tables/groups.csv|md     per group and metric: n, mean, median, IQM, each with its interval
     report/tables/improvement.csv|md probability that each lexicographic group beats each scalar group, per objective
     report/tables/problems.csv|md   what was empty, truncated, corrupt, missing, trimmed or left out
-    report/summary.json             the settings, the groups and the problems, machine-readable
+    report/videos/                  copies of the runs' videos too large to go inline (linked from the page)
+    report/summary.json             the settings, the groups, the videos and the problems, machine-readable
+
+The tables a person reads (the page, the ``.md`` files) write a missing value as an em dash and leave out a column
+that only repeats another (the runs table's ``group`` when each run is its own group); the ``.csv`` files keep
+every column, with empty cells for missing values (:mod:`sb3_lex.analysis.cells`).
+
+The videos are the GIF / MP4 / WebM files below each run's folder and below the report's input folders (``sb3-lex
+gif`` writes a GIF of agents side by side, ``sb3-lex record-video`` an MP4); files below the output folder are not
+taken.
 """
 
 from __future__ import annotations
@@ -49,10 +58,23 @@ from sb3_lex.analysis.aggregate import (
     run_length,
     select_runs,
 )
-from sb3_lex.analysis.html import GroupCard, Page, ProblemRow, RunRow, render_html
-from sb3_lex.analysis.load import LoadProblem, LoadResult, Run, load_runs
+from sb3_lex.analysis.cells import MISSING, cell_text, drop_repeated_columns
+from sb3_lex.analysis.html import GroupCard, Page, ProblemRow, RunRow, VideoItem, render_html
+from sb3_lex.analysis.load import LoadProblem, LoadResult, Run, find_videos, load_runs
 
-__all__ = ["DEFAULT_METRICS", "RANK_METRICS", "NoRunsError", "Report", "ReportOptions", "analyse", "write_report"]
+__all__ = [
+    "DEFAULT_METRICS",
+    "RANK_METRICS",
+    "RUNS_TABLE_REPEATS",
+    "FoundVideo",
+    "NoRunsError",
+    "Report",
+    "ReportOptions",
+    "analyse",
+    "collect_videos",
+    "readable_runs_table",
+    "write_report",
+]
 
 #: Metrics reported when none are chosen (shell patterns over TensorBoard tags and ``test_phase/<column>``); runs
 #: that have none of them (the original study's runs, say) get all their scalars
@@ -62,6 +84,8 @@ RANK_METRICS = ("test_phase/return", "test/mean_reward", "eval/mean_reward", "ep
 #: Where a component's final performance is read from, best first
 COMPONENT_SOURCES = ("test_phase/{c}", "test/mean_{c}", "eval/mean_{c}", "episode/{c}")
 RANK_STATS = ("final", "max")
+#: Columns of the runs table left out of the tables a person reads when they only repeat another column
+RUNS_TABLE_REPEATS = ("group",)
 _EXCLUDED_TEST_COLUMNS = {"test_phase/episode"}
 
 
@@ -84,6 +108,9 @@ class ReportOptions:
     :param seed: seed of the resampling
     :param max_paths: test episodes drawn per run in the xy-path figures
     :param formats: figure formats
+    :param videos: show the videos found in the runs and the input folders
+    :param inline_video_mb: a video up to this size (MB) goes inline in the page; a larger one is copied to the
+        output's ``videos/`` and linked (0: link every video)
     """
 
     where: Sequence[str] = ()
@@ -100,6 +127,8 @@ class ReportOptions:
     seed: int = 0
     max_paths: int = 20
     formats: Sequence[str] = ("png", "svg")
+    videos: bool = True
+    inline_video_mb: float = 10.0
 
     def check(self) -> None:
         """:raises ValueError: naming the first bad option and what is allowed"""
@@ -117,6 +146,8 @@ class ReportOptions:
             raise ValueError(f"confidence must be in (0, 1), got {self.confidence}")
         if self.max_paths < 0:
             raise ValueError(f"max_paths must be >= 0, got {self.max_paths}")
+        if not self.inline_video_mb >= 0:
+            raise ValueError(f"inline_video_mb must be >= 0, got {self.inline_video_mb}")
         unknown = [fmt for fmt in self.formats if fmt not in ("png", "svg", "pdf")]
         if unknown or not self.formats:
             raise ValueError(f"formats must be among png, svg, pdf (at least one), got {list(self.formats)}")
@@ -426,15 +457,11 @@ def _runs_table(groups: Sequence[Group], rank_metric: str | None, end: dict[str,
 
 
 def _format(value: Any) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return ""
-    if isinstance(value, (float, np.floating)):
-        return f"{value:.4g}"
-    return str(value).replace("|", "\\|").replace("\n", " ")
+    return cell_text(value).replace("|", "\\|").replace("\n", " ")
 
 
 def markdown_table(frame: pd.DataFrame) -> str:
-    """A pandas frame as a GitHub Markdown table (pipes in cells escaped)."""
+    """A pandas frame as a GitHub Markdown table (pipes in cells escaped, a missing value as an em dash)."""
     if frame.empty:
         return "(none)\n"
     header = "| " + " | ".join(str(c) for c in frame.columns) + " |"
@@ -444,10 +471,18 @@ def markdown_table(frame: pd.DataFrame) -> str:
 
 
 def interval_text(value: float, low: float, high: float, n: int) -> str:
-    """``1.23 [1.01, 1.45]``, or ``1.23 (1 run)`` where there is no interval."""
-    if n == 1 or math.isnan(low):
+    """``1.23 [1.01, 1.45]``, ``1.23 (1 run)`` where there is no interval, an em dash where there is no value."""
+    if value is None or math.isnan(value):
+        return MISSING
+    if n == 1 or low is None or high is None or math.isnan(low) or math.isnan(high):
         return f"{value:.4g} (1 run)" if n == 1 else f"{value:.4g}"
     return f"{value:.4g} [{low:.4g}, {high:.4g}]"
+
+
+def readable_runs_table(table: pd.DataFrame) -> pd.DataFrame:
+    """:return: the runs table as the page and ``runs.md`` show it: without a :data:`RUNS_TABLE_REPEATS` column that
+    only repeats another (``group`` when each run is its own group)"""
+    return drop_repeated_columns(table, [column for column in RUNS_TABLE_REPEATS if column in table.columns])
 
 
 def ranked_rows(pairs: list) -> list[dict[str, object]]:
@@ -479,7 +514,13 @@ def _improvement_text(improvement: pd.DataFrame) -> pd.DataFrame:
     ).drop(columns=["probability", "low", "high"])
 
 
-def html_page(report: Report, figures: dict[str, Path], sheet: Path | None, paths: dict[str, Path]) -> Page:
+def html_page(
+    report: Report,
+    figures: dict[str, Path],
+    sheet: Path | None,
+    paths: dict[str, Path],
+    videos: Sequence[VideoItem] = (),
+) -> Page:
     """
     The plain data of the report's HTML page (see :func:`sb3_lex.analysis.html.render_html`).
 
@@ -487,6 +528,7 @@ def html_page(report: Report, figures: dict[str, Path], sheet: Path | None, path
     :param figures: metric -> its figure file (PNG preferred)
     :param sheet: the composite sheet, or None
     :param paths: group name -> its xy-path figure
+    :param videos: the videos the page shows (see :func:`collect_videos`)
     :return: the page
     """
     options = report.options
@@ -526,10 +568,11 @@ def html_page(report: Report, figures: dict[str, Path], sheet: Path | None, path
         rank_metric=report.rank_metric,
         rank_stat=options.rank_stat,
         ranking=pd.DataFrame(ranked_rows(ranked)),
-        runs_table=report.runs_table,
+        runs_table=readable_runs_table(report.runs_table),
         improvement=_improvement_text(report.improvement_table),
         figures=figures,
         sheet=sheet,
+        videos=list(videos),
     )
 
 
@@ -555,7 +598,7 @@ def _write_tables(report: Report, folder: Path) -> dict[str, Path]:
         frame.to_csv(folder / f"{name}.csv", index=False)
         written[f"{name}.csv"] = folder / f"{name}.csv"
     title = f"Runs ranked by {report.rank_metric} ({report.options.rank_stat})\n\n"
-    (folder / "runs.md").write_text("# " + title + markdown_table(report.runs_table), encoding="utf-8")
+    (folder / "runs.md").write_text("# " + title + markdown_table(readable_runs_table(report.runs_table)), encoding="utf-8")
     (folder / "groups.md").write_text("# Groups, final performance\n\n" + _groups_markdown(report), encoding="utf-8")
     pretty = _improvement_text(improvement)
     (folder / "improvement.md").write_text("# Probability of improvement\n\n" + markdown_table(pretty), encoding="utf-8")
@@ -636,6 +679,88 @@ def _write_figures(report: Report, out: Path, jobs: int | None) -> tuple[dict[st
     return figures, sheet, paths
 
 
+@dataclass(frozen=True)
+class FoundVideo:
+    """
+    A video the report shows.
+
+    :param path: the file
+    :param run: the run whose folder holds it (None: a video of the report's input, outside every run)
+    :param caption: what the page writes under it
+    """
+
+    path: Path
+    run: str | None
+    caption: str
+
+
+def _is_below(path: Path, folder: Path) -> bool:
+    return path == folder or folder in path.parents
+
+
+def collect_videos(
+    report: Report, sources: Sequence[str | os.PathLike[str]] = (), out: Path | None = None
+) -> list[FoundVideo]:
+    """
+    The videos of the report: those in each run's folder (in the order of the groups), then those of the input folders
+    outside every run, never one below the output folder (an earlier report's copies).
+
+    :param report: the analysed report (its runs' ``videos``)
+    :param sources: the report's input folders (none: only the runs' videos)
+    :param out: the report's output folder
+    :return: the videos, each once
+    """
+    out_folder = out.resolve() if out is not None else None
+    found: list[FoundVideo] = []
+    seen: set[Path] = set()
+    group_of = {run.name: group.name for group in report.groups for run in group.runs}
+    for run in report.runs:
+        for video in run.videos:
+            path = video.resolve()
+            if path in seen or (out_folder is not None and _is_below(path, out_folder)):
+                continue
+            seen.add(path)
+            where = path.relative_to(run.path.resolve()) if _is_below(path, run.path.resolve()) else path
+            group = group_of.get(run.name)
+            in_group = f" (group {group})" if group is not None and group != run.name else ""
+            found.append(FoundVideo(path, run.name, f"run {run.name}{in_group}: {where}"))
+    run_folders = [run.path.resolve() for run in report.runs]
+    for source in sources:
+        top = Path(source).resolve()
+        for path in find_videos([top]):
+            if path in seen or (out_folder is not None and _is_below(path, out_folder)):
+                continue
+            if any(_is_below(path, folder) for folder in run_folders):
+                continue
+            seen.add(path)
+            where = path.relative_to(top) if _is_below(path, top) and path != top else path.name
+            found.append(FoundVideo(path, None, str(where)))
+    return found
+
+
+def _video_items(videos: Sequence[FoundVideo], out: Path, inline_mb: float) -> list[VideoItem]:
+    """Inline up to ``inline_mb`` MB; larger ones copied to ``out/videos/`` and linked."""
+    import shutil
+
+    from sb3_lex.analysis.plot import slug
+
+    items = []
+    used: set[str] = set()
+    for video in videos:
+        if video.path.stat().st_size <= inline_mb * 1e6 and inline_mb > 0:
+            items.append(VideoItem(video.path, video.caption))
+            continue
+        name = slug(f"{video.run}__{video.path.stem}" if video.run else video.path.stem)
+        while name in used:
+            name += "_"
+        used.add(name)
+        target = out / "videos" / f"{name}{video.path.suffix.lower()}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(video.path, target)
+        items.append(VideoItem(None, video.caption, href=target.relative_to(out).as_posix()))
+    return items
+
+
 class NoRunsError(ValueError):
     """The report's input holds no run with something to analyse (an empty or missing folder)."""
 
@@ -695,7 +820,12 @@ def write_report(
     figures, sheet, paths = _write_figures(report, out_path, jobs)
     lap("figures")
     tables = _write_tables(report, out_path / "tables")
-    (out_path / "report.html").write_text(render_html(html_page(report, figures, sheet, paths)), encoding="utf-8")
+    videos = []
+    if report.options.videos:
+        videos = collect_videos(report, [] if isinstance(sources, LoadResult) else sources, out_path)
+    items = _video_items(videos, out_path, report.options.inline_video_mb)
+    page = html_page(report, figures, sheet, paths, items)
+    (out_path / "report.html").write_text(render_html(page), encoding="utf-8")
     lap("tables_html")
     report.timings = timings
     summary = {
@@ -709,6 +839,10 @@ def write_report(
         ],
         "problems": [asdict(p) for p in report.problems],
         "figures": {m: str(p.relative_to(out_path)) for m, p in figures.items()},
+        "videos": [
+            {"path": str(v.path), "run": v.run, "inline": item.path is not None, "copy": item.href}
+            for v, item in zip(videos, items, strict=True)
+        ],
         "tables": {n: str(p.relative_to(out_path)) for n, p in tables.items()},
     }
     (out_path / "summary.json").write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")

@@ -10,6 +10,7 @@ import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -18,7 +19,7 @@ from sb3_lex.analysis.tags import parse_objective_names
 
 __all__ = ["write_synthetic_run"]
 
-LAYOUTS = ("zoo", "study")
+LAYOUTS = ("zoo", "study", "session")
 
 
 def write_synthetic_run(
@@ -40,6 +41,7 @@ def write_synthetic_run(
     test_episodes: int = 5,
     test_level: float | None = None,
     run_name: str | None = None,
+    per_episode: bool = True,
 ) -> Path:
     """
     Write one synthetic run.
@@ -50,9 +52,10 @@ def write_synthetic_run(
     linearly from 0 to ``level`` (times the objective's weight) plus Gaussian noise.
 
     :param folder: where to put the run: the zoo layout writes ``folder/<run_name>/``, the study layout
-        ``folder/<label>/<run_name>/`` with a ``.params`` file and the events in a ``tb/`` sub-folder
+        ``folder/<label>/<run_name>/`` with a ``.params`` file and the events in a ``tb/`` sub-folder, the session
+        layout ``folder/<label>/`` with the ``.params`` file and the events in it (the run is named by its label)
     :param label: the run's label (``Ant [LEX] [20S] | [HLT,5FWD,CST] [512,128]``)
-    :param layout: ``"zoo"`` (``run.json``) or ``"study"`` (``.params``, tags from the folder name)
+    :param layout: ``"zoo"`` (``run.json``), ``"study"`` or ``"session"`` (``.params``, tags from the folder name)
     :param algo: algorithm name for the run record
     :param env: env id
     :param seed: the seed (also seeds the noise)
@@ -66,7 +69,10 @@ def write_synthetic_run(
     :param eval_every: episodes between evaluations (0: none)
     :param test_episodes: test-phase episodes (0: no test phase)
     :param test_level: mean test return level (default: ``level``)
-    :param run_name: the run folder's name (default ``<env>_<seed+1>`` or a timestamp for the study layout)
+    :param run_name: the run folder's name (default ``<env>_<seed+1>`` or a timestamp for the study layout; unused
+        by the session layout)
+    :param per_episode: log the per-episode keys (``episode/*``); False logs only ``rollout/*`` and ``eval/*``, as
+        a run without the reward-components callback
     :return: the run's root folder
     :raises ValueError: for an unknown layout or non-positive counts
     """
@@ -83,9 +89,11 @@ def write_synthetic_run(
     if layout == "zoo":
         root = Path(folder) / (run_name or f"{env}_{seed + 1}")
         event_folder = root / "tb" / "run_1"
-    else:
+    elif layout == "study":
         root = Path(folder) / label / (run_name or f"2024-01-{seed + 1:02d}_12-00-00")
         event_folder = root / "tb"
+    else:
+        root = event_folder = Path(folder) / label
     root.mkdir(parents=True, exist_ok=True)
     logger = configure(str(event_folder), ["tensorboard"])
     lexicographic = algo == "lex_dqn"
@@ -97,18 +105,8 @@ def write_synthetic_run(
         raw = level * progress + noise * rng.standard_normal(len(components))
         history.append(raw)
         recent = np.mean(history[-100:], axis=0)
-        for name, value, mean in zip(components, raw, recent, strict=True):
-            logger.record(f"episode/{name}", float(value))
-            logger.record(f"rollout/ep_{name}_mean", float(mean))
         weighted = weights * raw
-        for k, value in enumerate(weighted, start=1):
-            logger.record(f"episode/obj{k}", float(value))
-            logger.record(f"rollout/ep_obj{k}_mean", float(weights[k - 1] * recent[k - 1]))
-            if lexicographic:
-                logger.record(f"episode/loss_obj{k}", float(abs(rng.standard_normal()) / (1 + episode)))
-                logger.record(f"episode/update_share_obj{k}", 1.0 / len(components))
-        logger.record("episode/reward", float(weighted.sum()))
-        logger.record("episode/length", episode_length)
+        _record_episode(logger, components, weights, raw, recent, per_episode, lexicographic, episode, episode_length, rng)
         if eval_every and (episode + 1) % eval_every == 0:
             logger.record("eval/mean_reward", float(weighted.sum() + noise * rng.standard_normal()))
             for name, value in zip(components, raw, strict=True):
@@ -144,6 +142,38 @@ def write_synthetic_run(
             rng,
         )
     return root
+
+
+def _record_episode(
+    logger: Any,
+    components: list[str],
+    weights: np.ndarray,
+    raw: np.ndarray,
+    recent: np.ndarray,
+    per_episode: bool,
+    lexicographic: bool,
+    episode: int,
+    episode_length: int,
+    rng: np.random.Generator,
+) -> None:
+    """One episode's keys: ``episode/*`` when ``per_episode``, ``rollout/*`` always."""
+    weighted = weights * raw
+    for name, value, mean in zip(components, raw, recent, strict=True):
+        if per_episode:
+            logger.record(f"episode/{name}", float(value))
+        logger.record(f"rollout/ep_{name}_mean", float(mean))
+    for k, value in enumerate(weighted, start=1):
+        if per_episode:
+            logger.record(f"episode/obj{k}", float(value))
+        logger.record(f"rollout/ep_obj{k}_mean", float(weights[k - 1] * recent[k - 1]))
+        if lexicographic:
+            loss = float(abs(rng.standard_normal()) / (1 + episode))  # drawn either way: the same noise after it
+            if per_episode:
+                logger.record(f"episode/loss_obj{k}", loss)
+                logger.record(f"episode/update_share_obj{k}", 1.0 / len(components))
+    if per_episode:
+        logger.record("episode/reward", float(weighted.sum()))
+        logger.record("episode/length", episode_length)
 
 
 def _write_test_phase(
