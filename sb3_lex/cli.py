@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "train": ("sb3_lex.zoo.commands:train_main", "train an agent (rl_zoo3's train; -i continues a run)"),
     "enjoy": ("sb3_lex.zoo.commands:enjoy_main", "replay a trained agent (rl_zoo3's enjoy)"),
     "record-video": ("sb3_lex.zoo.commands:record_video_main", "write an MP4 of a trained agent (rl_zoo3's record_video)"),
+    "gif": ("sb3_lex.zoo.gif:main", "a GIF (or MP4) of trained agents side by side, e.g. scalar and lexicographic"),
     "grid": ("sb3_lex.zoo.grid:main", "list the points of a benchmark grid and their train commands"),
     "test-phase": ("sb3_lex.evaluation.test_phase:main", "run the test phase of a trained agent (greedy episodes, cut-offs)"),
     "report": ("sb3_lex.analysis.cli:main", "the report: tables and figures from runs' TensorBoard logs"),

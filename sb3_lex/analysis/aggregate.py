@@ -407,8 +407,12 @@ class ScoreStats:
 
     :param scores: one score per run that has the metric
     :param runs: the names of those runs
-    :param mean, median, iqm: point estimates
-    :param mean_ci, median_ci, iqm_ci: (low, high) stratified-bootstrap intervals; (nan, nan) for one run
+    :param mean: point estimate: the mean
+    :param median: point estimate: the median
+    :param iqm: point estimate: the interquartile mean
+    :param mean_ci: (low, high) stratified-bootstrap interval of the mean; (nan, nan) for one run
+    :param median_ci: the same for the median
+    :param iqm_ci: the same for the IQM
     """
 
     scores: np.ndarray
@@ -468,7 +472,8 @@ class CurveStats:
     :param x: the grid (timesteps or episode numbers)
     :param per_run: (n_runs, len(x)) resampled curves
     :param mean: mean over runs
-    :param low, high: percentile-bootstrap interval of the mean at each x (nan for one run)
+    :param low: lower end of the percentile-bootstrap interval of the mean at each x (nan for one run)
+    :param high: upper end of that interval
     :param runs: the runs' names
     :param trimmed: the runs cut to the common length, with their own last x
     """

@@ -1,7 +1,7 @@
 """
 Optuna samplers for ``sb3-lex train -optimize``, in rl_zoo3's form: ``sample_<algo>_params(trial, n_actions, n_envs,
 additional_args) -> hyperparameters`` and a converter from a finished trial's params back to hyperparameters
-(``--trial-id``), registered in ``rl_zoo3.hyperparams_opt`` by :func:`sb3_lex.zoo.register`.
+(``--trial-id``), registered in ``rl_zoo3.hyperparams_opt`` by :func:`sb3_lex.zoo.registration.register`.
 
 The number of bins is a setting of the ``MultiDiscreteToBox`` env wrapper, not of the model: the samplers suggest
 ``n_bins`` (when the entry bins a Box env) and the experiment manager builds the trial's envs with it.
