@@ -1,7 +1,7 @@
 # The two commands of the README. Both install what they need first (tested versions in constraints.txt).
 PIP_INSTALL = python -m pip install -q -c constraints.txt
 
-.PHONY: main test check-install benchmarks
+.PHONY: main test check-install benchmarks docs
 
 # Set up and run the main job: a short real benchmark on Ant-v4 with the Ant recipe (zoo_hyperparams/, see
 # benchmarks/RESULTS.md): BinnedDQN on 5FWD+HLT+CST against LexDQN on [5FWD,HLT,CST] and [HLT,5FWD,CST], 2 seeds,
@@ -33,3 +33,8 @@ check-install:
 benchmarks:
 	$(PIP_INSTALL) -e .
 	python benchmarks/throughput.py
+
+# The documentation site (Sphinx, docs/): warnings are errors; open docs/_build/html/index.html
+docs:
+	$(PIP_INSTALL) -e ".[docs]"
+	python -m sphinx -W --keep-going -b html docs docs/_build/html
