@@ -115,3 +115,12 @@ def test_gif_command_errors(runs, tmp_path, capsys, monkeypatch):
     with pytest.raises(CommandError, match="unknown GL backend 'vulkan'"):
         make_gif([run], tmp_path / "a.gif", gl="vulkan")
     assert not list(tmp_path.glob("*.gif"))
+
+
+def test_a_damaged_model_is_a_message(runs, gl, tmp_path):
+    import shutil
+
+    run = shutil.copytree(runs["lex_dqn"], tmp_path / "lex_dqn" / "Ant-v4_1")
+    (run / "Ant-v4.zip").write_bytes(b"not a zip file")
+    with pytest.raises(CommandError, match=r"Ant-v4\.zip: cannot load it as lex_dqn on Ant-v4"):
+        make_gif([run], tmp_path / "a.gif", steps=2, size=(64, 48), gl=gl)

@@ -29,6 +29,7 @@ import json
 import math
 import os
 import sys
+import zipfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -149,6 +150,10 @@ def resolve_agent(path: str | os.PathLike[str]) -> Agent:
             f"agent {str(path)!r}: {run} is not a run folder of sb3-lex train or sb3-lex benchmark (no run.json with an"
             f" env, {'several' if env_folders else 'no'} <env>/config.yml)"
         )
+    import gymnasium as gym
+
+    if env_id not in gym.registry:
+        raise CommandError(f"agent {str(path)!r}: its env {env_id!r} is not registered with gymnasium here")
     if not (run / env_id).is_dir():
         raise CommandError(f"agent {str(path)!r}: {run} has no {env_id}/ folder (its config.yml and normalisation)")
     algo = record.get("algo") if isinstance(record.get("algo"), str) else None
@@ -271,7 +276,7 @@ def _build(agent: Agent, seed: int, width: int, height: int) -> tuple[Any, Any]:
     with _replay_algos():
         try:
             model = ALGOS[agent.algo].load(str(agent.model_path), env=env, custom_objects=custom_objects, device="cpu")
-        except (ValueError, KeyError, RuntimeError) as error:
+        except (ValueError, KeyError, RuntimeError, EOFError, zipfile.BadZipFile) as error:  # spaces, a damaged file
             env.close()
             why = f"cannot load it as {agent.algo} on {agent.env_id}: {error}"
             raise CommandError(f"agent {agent.model_path}: {why}") from None
