@@ -480,8 +480,13 @@ def interval_text(value: float, low: float, high: float, n: int) -> str:
 
 
 def readable_runs_table(table: pd.DataFrame) -> pd.DataFrame:
-    """:return: the runs table as the page and ``runs.md`` show it: without a :data:`RUNS_TABLE_REPEATS` column that
-    only repeats another (``group`` when each run is its own group)"""
+    """
+    The runs table as the page and ``runs.md`` show it.
+
+    :param table: the report's runs table
+    :return: the table without a :data:`RUNS_TABLE_REPEATS` column that only repeats another (``group`` when each run
+        is its own group)
+    """
     return drop_repeated_columns(table, [column for column in RUNS_TABLE_REPEATS if column in table.columns])
 
 
