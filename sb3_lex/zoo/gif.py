@@ -365,10 +365,12 @@ def _write(path: Path, frames: Sequence[np.ndarray], fps: float) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".mp4":
-        import imageio.v2 as imageio
+        from moviepy import ImageSequenceClip  # what SB3's VecVideoRecorder (sb3-lex record-video) writes with
 
         even = [np.pad(f, ((0, f.shape[0] % 2), (0, f.shape[1] % 2), (0, 0)), mode="edge") for f in frames]
-        imageio.mimwrite(str(path), even, fps=fps, codec="libx264", quality=7, macro_block_size=1)
+        clip = ImageSequenceClip(even, fps=fps)
+        clip.write_videofile(str(path), codec="libx264", audio=False, logger=None)
+        clip.close()
         return
     # one palette for every frame (from a few frames spread over the clip) and no dithering: a small GIF
     sample = np.concatenate([frames[i] for i in np.linspace(0, len(frames) - 1, min(len(frames), 8)).astype(int)], axis=0)
