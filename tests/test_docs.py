@@ -6,6 +6,7 @@ pages and the API objects a reader looks for are in it.
 
 import html
 import importlib
+import importlib.util
 import inspect
 import os
 import pkgutil
@@ -160,11 +161,10 @@ def test_api_reference_documents_every_module(site: Path) -> None:
 
 def test_reexport_resolver() -> None:
     """docs/conf.py's resolver of re-exported names finds the module that defines each object."""
-    sys.path.insert(0, str(DOCS))
-    try:
-        conf = importlib.import_module("conf")
-    finally:
-        sys.path.remove(str(DOCS))
+    spec = importlib.util.spec_from_file_location("sb3_lex_docs_conf", DOCS / "conf.py")
+    assert spec is not None and spec.loader is not None
+    conf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(conf)
     assert inspect.isfunction(conf.resolve_reexports)
     assert conf._canonical_name(conf._import_target("sb3_lex.LexDQN")) == "sb3_lex.lex_dqn.lex_dqn.LexDQN"
     assert conf._canonical_name(conf._import_target("sb3_lex.evaluation")) == "sb3_lex.evaluation"
