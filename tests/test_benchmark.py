@@ -93,7 +93,7 @@ def test_original_grid_expands_into_stable_safe_names() -> None:
     argv = run.train_argv()
     assert argv[:2] == ["train", "--algo"] and ["--grid-point", run.point.name] == argv[5:7]
     assert argv[argv.index("--seed") + 1] == "1" and argv[argv.index("-n") + 1] == "300000"
-    assert run.train_argv("ck.zip")[-2:] == ["-i", "ck.zip"]
+    assert run.train_argv("ck.zip") == ["train", "--resume", "ck.zip"]  # the plan is the run.json of its folder
 
 
 def test_budget_overrides_and_seeds() -> None:

@@ -5,9 +5,12 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import sysconfig
+import textwrap
+import time
 import zipfile
 from pathlib import Path
 
@@ -20,6 +23,7 @@ from tbparse import SummaryReader
 
 from sb3_lex import BinnedDQN, LexDQN
 from sb3_lex.common.envs import LexChoiceEnv
+from sb3_lex.common.errors import CommandError
 from sb3_lex.common.naming import run_label
 from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.zoo import HYPERPARAMS_DIR, HyperparameterError, load_hyperparams
@@ -48,7 +52,7 @@ def only_run(folder: Path) -> Path:
 def lex_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """
     A LexDQN run on LexChoice-v0 planned for 1000 steps and stopped after 500 (100 episodes), with a checkpoint and
-    its replay buffer there, then the same run continued from that checkpoint to its 1000 steps.
+    its replay buffer there, then the same run continued from that checkpoint for 500 more steps (``-i ... -n 500``).
     """
     logs = tmp_path_factory.mktemp("logs")
     common = ["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(logs), "--seed", "3", "-n", "1000", *FAST]
@@ -58,7 +62,8 @@ def lex_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     callbacks = f"callback:['sb3_lex.common.callbacks.RewardComponentsCallback', {stop}]"
     train_main([*common, "--save-freq", "500", "--eval-freq", "500", "--save-replay-buffer", "-params", *params, callbacks])
     checkpoint = logs / "lex_dqn" / "LexChoice-v0_1" / "rl_model_500_steps.zip"
-    train_main([*common, "--eval-freq", "-1", "--save-replay-buffer", "-i", str(checkpoint), "-params", *params])
+    more = [*common[: common.index("-n")], "-n", "500", *common[common.index("-n") + 2 :]]
+    train_main([*more, "--eval-freq", "-1", "--save-replay-buffer", "-i", str(checkpoint), "-params", *params])
     return logs / "lex_dqn"
 
 
@@ -119,12 +124,87 @@ def test_continue_keeps_the_count_epsilon_and_buffer(lex_runs: Path) -> None:
     assert model.replay_buffer.pos in (999, 1000)
 
 
-def test_continue_needs_a_larger_budget(lex_runs: Path, tmp_path: Path) -> None:
-    final = lex_runs / "LexChoice-v0_2" / "LexChoice-v0.zip"
-    with pytest.raises(HyperparameterError, match=r"trained 1000 steps already.*-n larger than 1000"):
-        train_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(tmp_path), "-n", "1000", "-i", str(final),
-                    *FAST])  # fmt: skip
-    assert not (tmp_path / "lex_dqn").exists()  # nothing half-written
+def test_i_trains_n_more_steps_from_the_models_count(lex_runs: Path, tmp_path: Path) -> None:
+    final = lex_runs / "LexChoice-v0_2" / "LexChoice-v0.zip"  # 1000 steps
+    train_main(["--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(tmp_path), "-n", "200", "-i", str(final), *FAST,
+                "--eval-freq", "-1"])  # fmt: skip
+    run = only_run(tmp_path / "lex_dqn")
+    assert LexDQN.load(run / "LexChoice-v0.zip").num_timesteps == 1200  # not 200, and not a refusal
+    record = json.loads((run / "run.json").read_text())
+    assert record["n_timesteps"] == 1200 and record["continued_at"] == 1000
+    # the plan --resume would finish: the command without -i, with the run's total budget
+    assert "-i" not in record["command"] and record["command"][-2:] == ["-n", "1200"]
+
+
+SLOW_DOWN = textwrap.dedent(
+    """
+    import time
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SlowDown(BaseCallback):
+        def __init__(self, after: int):
+            super().__init__()
+            self.after = after
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps > self.after:
+                time.sleep(0.01)
+            return True
+    """
+)
+
+
+def _killed_run(folder: Path, n_timesteps: int, kill_after: int, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """
+    ``sb3-lex train`` in a subprocess with a checkpoint every 100 steps, slowed down after ``kill_after`` steps and
+    SIGKILLed a few tens of steps after its checkpoint there.
+    """
+    (folder / "slow_down.py").write_text(SLOW_DOWN)
+    monkeypatch.syspath_prepend(str(folder))  # the resumed run, in this process, uses the recorded callback too
+    slow_down = {"slow_down.SlowDown": {"after": kill_after}}
+    callbacks = f"callback:['sb3_lex.common.callbacks.RewardComponentsCallback', {slow_down!r}]"
+    command = [sys.executable, "-m", "sb3_lex", "train", "--algo", "lex_dqn", "--env", "LexChoice-v0", "-f", str(folder),
+               "--seed", "1", "-n", str(n_timesteps), "--save-freq", "100", "--save-replay-buffer", "--eval-freq", "-1",
+               *FAST, "-params", "learning_starts:50", callbacks]  # fmt: skip
+    environment = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": os.pathsep.join([str(folder), *sys.path])}
+    process = subprocess.Popen(command, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while not list((folder / "lex_dqn").glob(f"*/rl_model_{kill_after}_steps.zip")):
+            assert process.poll() is None and time.monotonic() < deadline, "no checkpoint to kill the run after"
+            time.sleep(0.05)
+        time.sleep(0.3)
+        process.send_signal(signal.SIGKILL)
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == -signal.SIGKILL
+    return only_run(folder / "lex_dqn")
+
+
+def test_resume_finishes_the_planned_budget_after_a_sigkill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    run = _killed_run(tmp_path, 600, 200, monkeypatch)
+    assert not (run / "LexChoice-v0.zip").exists()  # killed: no final model
+    train_main(["--resume", str(run)])
+    model = LexDQN.load(run / "LexChoice-v0.zip")
+    assert model.num_timesteps == 600  # the plan of run.json, not 600 more
+    assert only_run(tmp_path / "lex_dqn") == run  # in place, no second folder
+    episodes = scalars(run)["episode/length"][:, 0]
+    # one curve, each episode once: 5-step episodes end at 5, 10, ..., 600 (the killed attempt's extra ones dropped)
+    np.testing.assert_array_equal(episodes, np.arange(5, 601, 5))
+    monitor = (run / "0.monitor.csv").read_text().splitlines()
+    assert len(monitor) == 2 + 120  # header lines, then every episode once
+    with pytest.raises(CommandError, match=r"trained 600 steps, the run's whole plan of 600: nothing is left"):
+        train_main(["--resume", str(run)])
+
+
+def test_resume_errors_name_the_problem(tmp_path: Path) -> None:
+    with pytest.raises(CommandError, match=r"--resume .*missing: no such run folder or checkpoint"):
+        train_main(["--resume", str(tmp_path / "missing")])
+    with pytest.raises(CommandError, match=r"give it alone.*use -i MODEL.zip -n N"):
+        train_main(["--resume", str(tmp_path), "-n", "100"])
+    with pytest.raises(CommandError, match=r"no checkpoint to resume from \(no rl_model_<steps>_steps.zip in it"):
+        train_main(["--resume", str(tmp_path)])
 
 
 def test_continued_schedule_extends_in_absolute_steps() -> None:

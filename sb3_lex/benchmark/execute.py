@@ -15,7 +15,6 @@ import subprocess
 import sys
 import threading
 import time
-import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,9 +22,14 @@ from typing import Any
 from sb3_lex.benchmark.runs import BenchmarkRun
 from sb3_lex.benchmark.state import DONE, FAILED, PENDING, RUNNING, STATE_FOLDER, RunFolder
 from sb3_lex.benchmark.worker import INTERRUPTED
+from sb3_lex.common.checkpoints import (  # noqa: F401 (the checkpoint choice, also importable from here)
+    CHECKPOINT_PREFIX,
+    COMPANIONS,
+    CheckpointChoice,
+    checkpoint_problem,
+    choose_checkpoint,
+)
 
-#: the checkpoints' prefix (rl_zoo3's ``--save-freq`` checkpoints)
-CHECKPOINT_PREFIX = "rl_model"
 #: seconds to wait for the lock of a run whose training process is still finishing (writing its last checkpoint)
 LOCK_TIMEOUT = 120.0
 #: the result status of a run another process is training
@@ -57,87 +61,6 @@ class RunResult:
     def to_dict(self) -> dict[str, Any]:
         """:return: the result as a JSON-safe dict"""
         return asdict(self)
-
-
-#: the files that belong to a checkpoint besides its zip (``<prefix>_<kind><steps>_steps.pkl``)
-COMPANIONS = {"replay_buffer_": "replay buffer", "vecnormalize_": "VecNormalize statistics", "resume_state_": "resume state"}
-
-
-def _pickle_problem(path: Path) -> str | None:
-    """A pickle that a kill or a copy cut short does not end with pickle's STOP opcode."""
-    try:
-        size = path.stat().st_size
-        with open(path, "rb") as file:
-            file.seek(max(0, size - 1))
-            last = file.read(1)
-    except OSError as error:
-        return f"cannot be read ({error.strerror})"
-    return None if last == b"." else f"is cut short ({size} bytes: not a complete pickle)"
-
-
-def checkpoint_problem(path: Path, steps: int) -> str | None:
-    """
-    Why a checkpoint cannot be resumed from, None when it can: its zip must be a readable archive (every member's
-    CRC checked) holding the model's ``data``, and its replay buffer must be there and complete, as must its
-    VecNormalize statistics and resume state when the run saves them (other checkpoints have theirs).
-
-    :param path: the checkpoint's zip (``rl_model_<steps>_steps.zip``)
-    :param steps: its step
-    :return: the reason, naming the file
-    """
-    try:
-        with zipfile.ZipFile(path) as archive:
-            damaged, names = archive.testzip(), set(archive.namelist())
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as error:
-        size = path.stat().st_size if path.exists() else 0
-        return f"{path.name} is not a readable zip archive ({error}; {size} bytes)"
-    if damaged is not None:
-        return f"{path.name}: its member {damaged} fails its CRC check"
-    if "data" not in names:
-        return f"{path.name} holds no saved model (no 'data' member)"
-    for kind, what in COMPANIONS.items():
-        companion = path.with_name(f"{CHECKPOINT_PREFIX}_{kind}{steps}_steps.pkl")
-        if not companion.is_file():
-            if kind == "replay_buffer_" or any(path.parent.glob(f"{CHECKPOINT_PREFIX}_{kind}*_steps.pkl")):
-                kept = "was not kept (only the newest checkpoints keep theirs)" if kind != "vecnormalize_" else "is missing"
-                return f"{path.name}: its {what} {companion.name} {kept}"
-            continue
-        problem = _pickle_problem(companion)
-        if problem is not None:
-            return f"{path.name}: its {what} {companion.name} {problem}"
-    return None
-
-
-@dataclass(frozen=True)
-class CheckpointChoice:
-    """
-    The checkpoint a run resumes from, and the newer ones it could not.
-
-    :param checkpoint: the newest checkpoint that can be resumed from (its zip and step), None when none can
-    :param rejected: ``(zip, why)`` of every newer checkpoint, newest first
-    """
-
-    checkpoint: tuple[Path, int] | None
-    rejected: tuple[tuple[Path, str], ...] = ()
-
-
-def choose_checkpoint(run_folder: Path) -> CheckpointChoice:
-    """
-    :param run_folder: the run folder
-    :return: the newest checkpoint that :func:`checkpoint_problem` accepts, and why each newer one was not
-    """
-    candidates = []
-    for path in run_folder.glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
-        steps = path.name[len(CHECKPOINT_PREFIX) + 1 : -len("_steps.zip")]
-        if steps.isdigit():
-            candidates.append((int(steps), path))
-    rejected = []
-    for steps, path in sorted(candidates, reverse=True):
-        problem = checkpoint_problem(path, steps)
-        if problem is None:
-            return CheckpointChoice((path, steps), tuple(rejected))
-        rejected.append((path, problem))
-    return CheckpointChoice(None, tuple(rejected))
 
 
 def resume_checkpoint(run_folder: Path) -> tuple[Path, int] | None:

@@ -112,9 +112,12 @@ class BenchmarkRun:
 
     def train_argv(self, resume_from: str | Path | None = None) -> list[str]:
         """
-        :param resume_from: a checkpoint to continue from (``-i``), None for a fresh start
+        :param resume_from: a checkpoint of the run to finish it from (``train --resume CHECKPOINT``: the command
+            recorded in the run's ``run.json``), None for a fresh start
         :return: the arguments of ``sb3-lex`` that train this run (``["train", "--algo", ...]``)
         """
+        if resume_from is not None:
+            return ["train", "--resume", str(resume_from)]
         argv = [*self.point.train_argv(), "--seed", str(self.seed), "-n", str(self.n_timesteps)]
         argv += ["--save-freq", str(self.checkpoint_every), "--num-threads", "1"]
         callbacks = self.callbacks()
@@ -122,8 +125,6 @@ class BenchmarkRun:
             # -params replaces the whole list, so give all of it (rl_zoo3 evaluates the value as a Python literal)
             argv += ["-params", f"callback:{callbacks!r}"]
         argv += list(self.train_args)
-        if resume_from is not None:
-            argv += ["-i", str(resume_from)]
         return argv
 
     def identity(self) -> dict[str, Any]:

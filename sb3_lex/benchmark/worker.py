@@ -110,12 +110,7 @@ def benchmark_manager(run_folder: Path) -> type:
 
     class BenchmarkExperimentManager(LexExperimentManager):
         def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            zoo_save_path = self.save_path
-            self.save_path = str(run_folder)
-            self.params_path = f"{self.save_path}/{self.env_name}"
-            if self.tensorboard_log == zoo_save_path:
-                self.tensorboard_log = self.save_path
+            super().__init__(*args, **{**kwargs, "run_folder": run_folder})
 
         def create_callbacks(self) -> None:
             super().create_callbacks()

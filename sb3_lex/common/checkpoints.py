@@ -31,6 +31,7 @@ import pickle
 import random
 import re
 import weakref
+import zipfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,10 +52,14 @@ from torch.utils.tensorboard import SummaryWriter
 from sb3_lex.common.event_files import TruncatedEventFile, truncate_event_files
 
 __all__ = [
+    "CHECKPOINT_PREFIX",
     "RESUME_STATE",
     "Checkpoint",
+    "CheckpointChoice",
     "ContinuedTensorBoardOutputFormat",
     "ResumableCheckpointCallback",
+    "checkpoint_problem",
+    "choose_checkpoint",
     "continue_tensorboard_run",
     "env_states",
     "latest_checkpoint",
@@ -265,6 +270,93 @@ def latest_checkpoint(folder: str | os.PathLike, name_prefix: str = "model") -> 
         existing("vecnormalize_"),
         existing(RESUME_STATE),
     )
+
+
+#: the prefix of rl_zoo3's ``--save-freq`` checkpoints
+CHECKPOINT_PREFIX = "rl_model"
+#: the files that belong to a checkpoint besides its zip (``<prefix>_<kind><steps>_steps.pkl``)
+COMPANIONS = {"replay_buffer_": "replay buffer", "vecnormalize_": "VecNormalize statistics", "resume_state_": "resume state"}
+
+
+def _pickle_problem(path: Path) -> str | None:
+    """A pickle that a kill or a copy cut short does not end with pickle's STOP opcode."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as file:
+            file.seek(max(0, size - 1))
+            last = file.read(1)
+    except OSError as error:
+        return f"cannot be read ({error.strerror})"
+    return None if last == b"." else f"is cut short ({size} bytes: not a complete pickle)"
+
+
+def checkpoint_problem(path: Path, steps: int, need_replay_buffer: bool = True) -> str | None:
+    """
+    Why a checkpoint cannot be resumed from, None when it can: its zip must be a readable archive (every member's
+    CRC checked) holding the model's ``data``, and its replay buffer must be there and complete, as must its
+    VecNormalize statistics and resume state when the run saves them (other checkpoints have theirs).
+
+    :param path: the checkpoint's zip (``rl_model_<steps>_steps.zip``)
+    :param steps: its step
+    :param need_replay_buffer: whether a checkpoint without its replay buffer is refused (the benchmark's resume);
+        without one, a resumed run starts with an empty buffer
+    :return: the reason, naming the file
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            damaged, names = archive.testzip(), set(archive.namelist())
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as error:
+        size = path.stat().st_size if path.exists() else 0
+        return f"{path.name} is not a readable zip archive ({error}; {size} bytes)"
+    if damaged is not None:
+        return f"{path.name}: its member {damaged} fails its CRC check"
+    if "data" not in names:
+        return f"{path.name} holds no saved model (no 'data' member)"
+    for kind, what in COMPANIONS.items():
+        companion = path.with_name(f"{CHECKPOINT_PREFIX}_{kind}{steps}_steps.pkl")
+        if not companion.is_file():
+            others_keep_theirs = any(path.parent.glob(f"{CHECKPOINT_PREFIX}_{kind}*_steps.pkl"))
+            if (kind == "replay_buffer_" and need_replay_buffer) or others_keep_theirs:
+                kept = "was not kept (only the newest checkpoints keep theirs)" if kind != "vecnormalize_" else "is missing"
+                return f"{path.name}: its {what} {companion.name} {kept}"
+            continue
+        problem = _pickle_problem(companion)
+        if problem is not None:
+            return f"{path.name}: its {what} {companion.name} {problem}"
+    return None
+
+
+@dataclass(frozen=True)
+class CheckpointChoice:
+    """
+    The checkpoint a run resumes from, and the newer ones it could not.
+
+    :param checkpoint: the newest checkpoint that can be resumed from (its zip and step), None when none can
+    :param rejected: ``(zip, why)`` of every newer checkpoint, newest first
+    """
+
+    checkpoint: tuple[Path, int] | None
+    rejected: tuple[tuple[Path, str], ...] = ()
+
+
+def choose_checkpoint(run_folder: Path, need_replay_buffer: bool = True) -> CheckpointChoice:
+    """
+    :param run_folder: the run folder
+    :param need_replay_buffer: see :func:`checkpoint_problem`
+    :return: the newest checkpoint that :func:`checkpoint_problem` accepts, and why each newer one was not
+    """
+    candidates = []
+    for path in run_folder.glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
+        steps = path.name[len(CHECKPOINT_PREFIX) + 1 : -len("_steps.zip")]
+        if steps.isdigit():
+            candidates.append((int(steps), path))
+    rejected = []
+    for steps, path in sorted(candidates, reverse=True):
+        problem = checkpoint_problem(path, steps, need_replay_buffer)
+        if problem is None:
+            return CheckpointChoice((path, steps), tuple(rejected))
+        rejected.append((path, problem))
+    return CheckpointChoice(None, tuple(rejected))
 
 
 def glob_escape(text: str) -> str:

@@ -16,11 +16,13 @@ import difflib
 import functools
 import importlib
 import itertools
+import json
 import runpy
 import sys
 import traceback
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from rl_zoo3.utils import ALGOS
@@ -153,7 +155,10 @@ def _grid_parser() -> argparse.ArgumentParser:
 TRAIN_HELP = """
 sb3-lex train: rl_zoo3's train with the package's algorithms (binned_dqn, lex_dqn) and SB3's.
   Hyperparameters: zoo_hyperparams/<algo>.yml (or -conf FILE), overridden by -params key:value ...
-  -i PATH.zip continues that run: timestep count, schedules and TensorBoard curve go on; -n is the total budget.
+  -i PATH.zip -n N trains N more steps from that model (rl_zoo3's -i): timestep count, schedules, episode count
+    and TensorBoard curve go on, in a new run folder.
+  --resume RUN_FOLDER (or a checkpoint zip in it) finishes an interrupted run's planned budget in its own folder,
+    from its newest checkpoint (--save-freq), with the command recorded in its run.json.
   --grid-point NAME [--grid FILE] [--budget episodes|timesteps]: train one point of the original grid
     (list them with: sb3-lex grid).
 rl_zoo3's options follow.
@@ -178,6 +183,10 @@ def train_main(argv: list[str] | None = None) -> int:
     if any(arg in ("-h", "--help") for arg in argv):
         print(TRAIN_HELP)
     register()
+    run_folder = None
+    if _option(argv, "--resume") is not None or "--resume" in argv:
+        run_folder, argv = _resume_command(argv)
+    command = _planned_command(argv)
     grid_args, argv = _grid_parser().parse_known_args(argv)
     check_params_values(argv)
     if "-h" not in argv and "--help" not in argv:
@@ -203,10 +212,92 @@ def train_main(argv: list[str] | None = None) -> int:
     algo = _option(argv, "--algo")
     if algo in SB3_LEX_ALGOS and _option(argv, "-conf", "--conf-file") is None:
         argv += ["-conf", str(HYPERPARAMS_DIR / f"{algo}.yml")]
-    manager = functools.partial(LexExperimentManager, grid_point=grid_point)
+    manager = functools.partial(
+        LexExperimentManager, grid_point=grid_point, command=command, run_folder=run_folder, resume=run_folder is not None
+    )
     with _argv("sb3-lex train", argv), _patched(zoo_train, "ExperimentManager", manager):
         zoo_train.train()
     return 0
+
+
+_BUDGET_OPTIONS = ("-n", "--n-timesteps")
+_MODEL_OPTIONS = ("-i", "--trained-agent")
+
+
+def _without_options(argv: Sequence[str], names: Sequence[str]) -> list[str]:
+    """:return: ``argv`` without the options ``names`` and their values (``-n 5`` and ``-n=5`` alike)"""
+    kept, skip = [], False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg in names:
+            skip = True
+        elif not any(arg.startswith(name + "=") for name in names):
+            kept.append(arg)
+    return kept
+
+
+def _planned_command(argv: Sequence[str]) -> list[str]:
+    """
+    :return: the arguments that plan this run, for ``--resume``: ``argv`` without ``-i`` (the model to start from),
+        ``-n`` written in again by the run record with the run's total budget
+    """
+    return _without_options(argv, [*_MODEL_OPTIONS, *_BUDGET_OPTIONS])
+
+
+def _resume_command(argv: Sequence[str]) -> tuple[Path, list[str]]:
+    """
+    ``--resume RUN_FOLDER`` or ``--resume RUN_FOLDER/rl_model_<steps>_steps.zip``: the run's recorded command, with
+    ``-i`` its newest usable checkpoint (or the one given).
+
+    :return: the run folder and the arguments to train with
+    :raises CommandError: for another option beside ``--resume``, a path that is no run folder or checkpoint, a run
+        without recorded command or without a checkpoint that can be resumed from
+    """
+    from sb3_lex.common.checkpoints import CHECKPOINT_PREFIX, checkpoint_problem, choose_checkpoint
+
+    target = _option(argv, "--resume")
+    others = _without_options(argv, ["--resume"])
+    if target is None or others:
+        raise CommandError(
+            f"--resume RUN_FOLDER takes the run's whole command from its run.json: give it alone (got {list(argv)}); "
+            "to train more steps with other options, use -i MODEL.zip -n N"
+        )
+    path = Path(target)
+    if path.is_file() and path.suffix == ".zip":
+        folder = path.parent
+        steps = path.name[len(CHECKPOINT_PREFIX) + 1 : -len("_steps.zip")]
+        if not (path.name.startswith(CHECKPOINT_PREFIX + "_") and path.name.endswith("_steps.zip") and steps.isdigit()):
+            raise CommandError(f"--resume {target}: not a checkpoint ({CHECKPOINT_PREFIX}_<steps>_steps.zip) nor a run folder")
+        problem = checkpoint_problem(path, int(steps), need_replay_buffer=False)
+        if problem is not None:
+            raise CommandError(f"--resume {target}: {problem}")
+        checkpoint = path
+    elif path.is_dir():
+        folder = path
+        choice = choose_checkpoint(folder, need_replay_buffer=False)
+        if choice.checkpoint is None:
+            why = "; ".join(f"{p.name}: {reason}" for p, reason in choice.rejected) or (
+                f"no {CHECKPOINT_PREFIX}_<steps>_steps.zip in it (runs write checkpoints with --save-freq N)"
+            )
+            raise CommandError(f"--resume {target}: no checkpoint to resume from ({why})")
+        checkpoint = choice.checkpoint[0]
+        for rejected, reason in choice.rejected:
+            print(f"Not resuming from {rejected.name}: {reason}")
+    else:
+        raise CommandError(f"--resume {target}: no such run folder or checkpoint")
+    record_path = folder / "run.json"
+    try:
+        command = json.loads(record_path.read_text()).get("command")
+    except (OSError, ValueError) as error:
+        raise CommandError(f"--resume {target}: cannot read the run's record {record_path} ({error})") from None
+    if not isinstance(command, list):
+        raise CommandError(
+            f"--resume {target}: {record_path} records no command (a run of an older sb3-lex); continue it with "
+            f"sb3-lex train ... -i {checkpoint} -n STEPS_LEFT"
+        )
+    print(f"Resuming {folder} from {checkpoint.name}: sb3-lex train {' '.join(command)}")
+    return folder, [*command, "-i", str(checkpoint)]
 
 
 class _ReplayLoader:

@@ -3,10 +3,12 @@ The experiment manager of ``sb3-lex train``: rl_zoo3's ``ExperimentManager`` wit
 
 - hyperparameters checked before anything is written (unknown key, wrapper or callback: an error naming the key
   and the file), and a run folder removed again when setting the run up fails, so nothing half-written is left;
-- ``-i`` that *continues* a run: the timestep count, the exploration and learning-rate schedules (in env steps of
-  the run's original plan), the episode count and the TensorBoard curve go on; the replay buffer and VecNormalize
-  statistics of a checkpoint are restored when they were saved (``--save-replay-buffer``); ``-n`` is then the
-  run's total budget, counting the steps already done;
+- ``-i MODEL -n N`` that *continues* a run for N more steps, as rl_zoo3's ``-i`` and SB3's
+  ``learn(N, reset_num_timesteps=False)``: the timestep count, the exploration and learning-rate schedules (in env
+  steps of the run's original plan), the episode count and the TensorBoard curve go on; the replay buffer and
+  VecNormalize statistics of a checkpoint are restored when they were saved (``--save-replay-buffer``);
+- ``--resume RUN`` (``resume=True``, in the run's own folder) that finishes an interrupted run's planned budget
+  from its newest checkpoint: the command is the one recorded in ``run.json``, and ``-n`` is the run's total;
 - TensorBoard events inside the run folder by default, and the run record ``run.json`` at its root;
 - ``n_bins`` in the Optuna search (a setting of the ``MultiDiscreteToBox`` env wrapper).
 """
@@ -42,6 +44,7 @@ from sb3_lex.common.checkpoints import (
     saved_num_timesteps,
     truncate_monitor_file,
 )
+from sb3_lex.common.errors import CommandError
 from sb3_lex.common.naming import make_run_record, write_run_record
 from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.evaluation.callbacks import LexEvalCallback
@@ -329,11 +332,32 @@ class LexExperimentManager(ExperimentManager):
 
     :param args: the parsed command line (as rl_zoo3's)
     :param grid_point: hyperparameters to use instead of the config file's entry (a grid point), with its name
+    :param run_folder: train in this folder instead of rl_zoo3's ``<log folder>/<algo>/<env>_<n>`` (a run resumed
+        in place)
+    :param resume: ``-n`` is the run's total budget, steps already done included (``--resume``), instead of the
+        steps to train now (``-i``)
+    :param command: the arguments of ``sb3-lex train`` that plan this run (recorded in ``run.json`` for ``--resume``)
     :param kwargs: every argument of rl_zoo3's ``ExperimentManager``
     """
 
-    def __init__(self, *args: Any, grid_point: tuple[str, dict[str, Any]] | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        *args: Any,
+        grid_point: tuple[str, dict[str, Any]] | None = None,
+        run_folder: str | os.PathLike | None = None,
+        resume: bool = False,
+        command: list[str] | None = None,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(*args, **kwargs)
+        if run_folder is not None:
+            zoo_save_path = self.save_path
+            self.save_path = str(run_folder)
+            self.params_path = f"{self.save_path}/{self.env_name}"
+            if self.tensorboard_log == zoo_save_path:
+                self.tensorboard_log = self.save_path
+        self.resume = resume
+        self.command = command
         self.grid_point = grid_point
         self.source = f"{grid_point[0]!r} of {self.config}" if grid_point else f"{self.config} [{self.env_name.gym_id}]"
         self.env_wrapper_spec: Any = None
@@ -395,7 +419,7 @@ class LexExperimentManager(ExperimentManager):
                     shutil.rmtree(path, ignore_errors=True)
                 elif path.is_dir() and not any(path.iterdir()):
                     path.rmdir()
-            if isinstance(error, HyperparameterError) or not isinstance(error, Exception):
+            if isinstance(error, HyperparameterError | CommandError) or not isinstance(error, Exception):
                 raise
             given = ""
             if self.custom_hyperparams:
@@ -531,10 +555,13 @@ class LexExperimentManager(ExperimentManager):
             device=self.device,
             **hyperparams,
         )
-        if self.n_timesteps <= model.num_timesteps:
-            raise HyperparameterError(
-                f"{self.trained_agent} has trained {model.num_timesteps} steps already; with -i, -n is the run's total "
-                f"budget (now {self.n_timesteps}): give -n larger than {model.num_timesteps}"
+        if not self.resume:  # -i: -n more steps, as rl_zoo3's -i and SB3's learn(n, reset_num_timesteps=False)
+            self.n_timesteps += model.num_timesteps
+            self._run_extra["n_timesteps"] = self.n_timesteps
+        elif self.n_timesteps <= model.num_timesteps:
+            raise CommandError(
+                f"{self.trained_agent} has trained {model.num_timesteps} steps, the run's whole plan of "
+                f"{self.n_timesteps}: nothing is left to resume (train more with -i {self.trained_agent} -n N)"
             )
         if _CHECKPOINT.fullmatch(self.trained_agent):
             buffer = self._checkpoint_companion("replay_buffer")
@@ -627,6 +654,7 @@ class LexExperimentManager(ExperimentManager):
             env_wrapper=self.env_wrapper_spec,
             grid_point=self.grid_point[0] if self.grid_point else None,
             config=None if self.grid_point else self.config,
+            **({} if self.command is None else {"command": [*self.command, "-n", str(self._run_extra["n_timesteps"])]}),
         )
 
     # --- Optuna: n_bins is a setting of the env wrapper ----------------------------------------------------------
