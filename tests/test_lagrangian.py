@@ -78,6 +78,16 @@ def test_the_best_is_tracked_only_while_the_constraints_above_hold():
     assert state.holds[0] and state.best[1] > 8.9
 
 
+def test_forgetting_gives_up_a_best_not_reached_again():
+    exact = _warmed_up([[10.0, 0.0], [10.0, 0.0]] + [[4.0, 0.0]] * 30)
+    forgetting = _warmed_up([[10.0, 0.0], [10.0, 0.0]] + [[4.0, 0.0]] * 30, forgetting=0.1)
+    assert exact.best[0] == 10.0 and not exact.holds[0]  # the exact best holds the bound where the agent no longer is
+    # each episode gives up 10% of the gap to J: after 30 episodes the bound is near J and the constraint holds again
+    assert 4.0 < forgetting.best[0] < 4.5 and forgetting.multipliers[0] < exact.multipliers[0]
+    again = _warmed_up([[10.0, 0.0], [10.0, 0.0]] + [[4.0, 0.0]] * 30 + [[12.0, 0.0]] * 10, forgetting=0.1)
+    assert again.best[0] > 11.0  # a new best is tracked at once
+
+
 def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
     state = _warmed_up([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0], [10.0, 0.0]])
     assert state.standard_error()[0] > 0
@@ -138,6 +148,8 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(lagrangian_pid=(1.0, -0.1, 0.0)), "lagrangian_pid must be three finite gains"),
         (dict(lagrangian_relax=0.0), r"lagrangian_relax must lie in \(0, 1\], got 0.0"),
         (dict(lagrangian_smoothing=1.0), r"lagrangian_smoothing must lie in \[0, 1\), got 1.0"),
+        (dict(lagrangian_forgetting=1.0), r"lagrangian_forgetting must lie in \[0, 1\), got 1.0"),
+        (dict(lagrangian_forgetting=-0.01), r"lagrangian_forgetting must lie in \[0, 1\), got -0.01"),
         (dict(selection="weighted"), "selection must be one of"),
     ],
 )

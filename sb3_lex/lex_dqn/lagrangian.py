@@ -11,6 +11,11 @@ that the agent acts on greedily.
 - ``tol_k = relative_k * |Jhat_k| + absolute_k + noise_k * sigma_k``, ``sigma_k`` the standard error of the
   smoothed return (from the episodes' spread): a best of a noisy average lies above its mean, and without this
   term a noisy objective's constraint would never hold.
+- With ``forgetting > 0``, a best not reached again decays towards the current ``J_k`` (a share of the gap per
+  episode). A learner's returns are not stationary: on Ant, forward progress peaks in a phase whose health the
+  agent does not keep, and an exact best then holds a constraint violated for the rest of training, whose
+  multiplier winds up (benchmarks/RESULTS.md). The constraint then keeps ``J_k`` from falling fast, while a best
+  that the agent cannot return to is given up slowly.
 - The multipliers follow a PID controller on the normalised violation (Stooke, Achiam and Abbeel, ICML 2020):
   ``e_k = (Jhat_k - tol_k - J_k) / scale_k`` (``scale_k`` the smoothed ``|return|`` of objective k, or the spread
   of its episode returns when larger), the integral
@@ -36,6 +41,7 @@ DEFAULT_PID = (0.5, 0.05, 0.5)
 DEFAULT_RELAX = 0.01
 DEFAULT_SMOOTHING = 0.9
 DEFAULT_NOISE_TOLERANCE = 2.0
+DEFAULT_FORGETTING = 0.0
 
 
 @dataclass
@@ -101,6 +107,7 @@ def update_lagrangian(
     pid: tuple[float, float, float] = DEFAULT_PID,
     relax: float = DEFAULT_RELAX,
     smoothing: float = DEFAULT_SMOOTHING,
+    forgetting: float = DEFAULT_FORGETTING,
 ) -> None:
     """
     Fold one finished episode's return vector into the state, in place, and update the multipliers.
@@ -116,6 +123,8 @@ def update_lagrangian(
     :param pid: the gains ``(kp, ki, kd)`` on the normalised violation
     :param relax: how much slower the integral falls than it rises, in (0, 1]
     :param smoothing: the weight of the past in the moving averages over episodes, in [0, 1)
+    :param forgetting: in [0, 1), the share of the gap between ``Jhat_k`` and a lower ``J_k`` that ``Jhat_k``
+        gives up per episode (0: ``Jhat_k`` is the exact tracked best)
     """
     episode_return = np.asarray(episode_return, dtype=np.float64)
     previous = state.mean_return.copy()
@@ -138,6 +147,8 @@ def update_lagrangian(
         # Jhat_k: the best smoothed return reached while every constraint above held
         if np.isnan(state.best[k]) or (above_hold and state.mean_return[k] > state.best[k]):
             state.best[k] = state.mean_return[k]
+        elif state.mean_return[k] < state.best[k]:
+            state.best[k] -= forgetting * (state.best[k] - state.mean_return[k])
         bound = state.best[k] - relative[k] * abs(state.best[k]) - absolute[k] - noise[k] * standard_error[k]
         # The unit of the errors: the objective's typical |return|, or its spread when that is larger (a return
         # near 0 would otherwise turn noise into large violations)

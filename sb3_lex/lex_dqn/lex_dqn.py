@@ -16,6 +16,7 @@ from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardRe
 from sb3_lex.common.selection import SlackSpec, per_objective_slacks, preferred_set_sizes
 from sb3_lex.lex_dqn.lagrangian import (
     DEFAULT_ABSOLUTE_TOLERANCE,
+    DEFAULT_FORGETTING,
     DEFAULT_NOISE_TOLERANCE,
     DEFAULT_PID,
     DEFAULT_RELAX,
@@ -107,6 +108,9 @@ class LexDQN(BinnedDQN):
     :param lagrangian_smoothing: ``"lagrangian"``: in [0, 1), the weight of the past in the moving average of
         the episode returns (about ``1 / (1 - smoothing)`` episodes; that many episodes pass before the
         multipliers move)
+    :param lagrangian_forgetting: ``"lagrangian"``: in [0, 1), the share of the gap to a lower smoothed return
+        that the tracked best ``Jhat_k`` gives up per episode. 0 (default): the exact best, a fixed bound;
+        above 0, a best not reached again is given up slowly (learners whose returns peak and settle: Ant)
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -137,6 +141,7 @@ class LexDQN(BinnedDQN):
         lagrangian_pid: Sequence[float] = DEFAULT_PID,
         lagrangian_relax: float = DEFAULT_RELAX,
         lagrangian_smoothing: float = DEFAULT_SMOOTHING,
+        lagrangian_forgetting: float = DEFAULT_FORGETTING,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -156,7 +161,7 @@ class LexDQN(BinnedDQN):
             isinstance(scalarised_exploration, int | float) and 0.0 <= scalarised_exploration <= 1.0
         ):
             raise ValueError(f"scalarised_exploration must be a share in [0, 1], got {scalarised_exploration!r}")
-        _check_lagrangian_options(lagrangian_pid, lagrangian_relax, lagrangian_smoothing)
+        _check_lagrangian_options(lagrangian_pid, lagrangian_relax, lagrangian_smoothing, lagrangian_forgetting)
         slacks = dict(
             slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
             lagrangian_tolerance=lagrangian_tolerance, lagrangian_absolute_tolerance=lagrangian_absolute_tolerance,
@@ -185,6 +190,7 @@ class LexDQN(BinnedDQN):
         self.lagrangian_pid = tuple(float(g) for g in lagrangian_pid)
         self.lagrangian_relax = lagrangian_relax
         self.lagrangian_smoothing = lagrangian_smoothing
+        self.lagrangian_forgetting = lagrangian_forgetting
         # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
@@ -304,7 +310,7 @@ class LexDQN(BinnedDQN):
         state = self.lagrangian_state
         update_lagrangian(
             state, episode_return, self._tolerances, self._absolute_tolerances, self._noise_tolerances, self.lagrangian_pid,
-            self.lagrangian_relax, self.lagrangian_smoothing,
+            self.lagrangian_relax, self.lagrangian_smoothing, self.lagrangian_forgetting,
         )  # fmt: skip
         self._apply_objective_weights()
         weights = self.objective_weights()
@@ -421,7 +427,7 @@ class LexDQN(BinnedDQN):
         return actions
 
 
-def _check_lagrangian_options(pid: Sequence[float], relax: float, smoothing: float) -> None:
+def _check_lagrangian_options(pid: Sequence[float], relax: float, smoothing: float, forgetting: float) -> None:
     def is_number(value: Any) -> bool:
         return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -431,3 +437,5 @@ def _check_lagrangian_options(pid: Sequence[float], relax: float, smoothing: flo
         raise ValueError(f"lagrangian_relax must lie in (0, 1], got {relax!r}")
     if not (is_number(smoothing) and 0.0 <= smoothing < 1.0):
         raise ValueError(f"lagrangian_smoothing must lie in [0, 1), got {smoothing!r}")
+    if not (is_number(forgetting) and 0.0 <= forgetting < 1.0):
+        raise ValueError(f"lagrangian_forgetting must lie in [0, 1), got {forgetting!r}")
