@@ -189,3 +189,13 @@ def test_write_errors_are_told_apart(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("")
     with pytest.raises(CommandError, match="is a file, not a folder"):
         check_writable(tmp_path / "file" / "out")
+
+
+@pytest.mark.parametrize("option", ["-i ck.zip", "--resume runs/x", "--trained-agent=ck.zip"])
+def test_benchmark_train_args_cannot_hold_a_resume(option: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from sb3_lex.cli import main
+
+    code = main(["benchmark", "smoke", f"--train-args={option}", "-o", str(tmp_path / "out")])
+    message = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 2 and f"--train-args cannot hold {option.split()[0].split('=')[0]}" in message, message
+    assert not (tmp_path / "out").exists()  # nothing was written

@@ -83,8 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--address joins a Ray cluster: give --executor ray too")
     try:
         train_args = tuple(shlex.split(args.train_args))
-        if "-i" in train_args or "--trained-agent" in train_args:
-            raise BenchmarkError("--train-args cannot hold -i: the benchmark resumes runs from their checkpoints itself")
+        given = [arg for arg in train_args if arg.split("=")[0] in ("-i", "--trained-agent", "--resume")]
+        if given:
+            raise BenchmarkError(
+                f"--train-args cannot hold {given[0]}: the benchmark resumes runs from their checkpoints itself"
+            )
         runs = expand(grid, parse_seeds(args.seeds), args.budget, args.timesteps, args.episodes, args.test_episodes,
                       args.points, args.checkpoint_every, train_args)  # fmt: skip
         if args.dry_run:
