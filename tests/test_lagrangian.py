@@ -107,6 +107,20 @@ def test_the_weighted_choice_and_its_double_dqn_target():
     assert model.policy.predict(np.zeros(5, np.float32), deterministic=True)[0].shape == (2,)
 
 
+@pytest.mark.parametrize("selection, weights", [("lagrangian", [2.0, 1.0]), ("sequential", [1.0, 1.0])])
+def test_the_weighted_update_adds_the_loss_of_the_acted_on_values(selection, weights):
+    kwargs = dict(lagrangian_base_weights=weights) if selection == "lagrangian" else {}
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), selection=selection, lex_update="weighted", **kwargs, **SMALL)
+    model._step_losses, model._weighted_losses = [], []
+    generator = th.Generator().manual_seed(0)
+    current, target = th.randn(8, 2, 1, generator=generator), 3 * th.randn(8, 2, 1, generator=generator)
+    per_objective = sum(th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]) for k in range(2))
+    w = th.tensor(weights).view(1, 2, 1)
+    acted_on = th.nn.functional.smooth_l1_loss((w * current).sum(dim=1), (w * target).sum(dim=1))
+    assert model._loss(current, target).item() == pytest.approx((per_objective + acted_on).item(), rel=1e-5)
+    assert model._weighted_losses == [pytest.approx(acted_on.item(), rel=1e-5)] and len(model._step_losses) == 1
+
+
 def test_state_logs_and_save_load(tmp_path):
     model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_base_weights=[1.0, 0.5],
                    tensorboard_log=str(tmp_path / "tb"), seed=0, **SMALL)  # fmt: skip
@@ -151,6 +165,7 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(lagrangian_forgetting=1.0), r"lagrangian_forgetting must lie in \[0, 1\), got 1.0"),
         (dict(lagrangian_forgetting=-0.01), r"lagrangian_forgetting must lie in \[0, 1\), got -0.01"),
         (dict(selection="weighted"), "selection must be one of"),
+        (dict(lex_update="sum"), "lex_update must be one of"),
     ],
 )
 def test_bad_options(kwargs, match):

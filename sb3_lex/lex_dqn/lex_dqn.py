@@ -38,7 +38,7 @@ from sb3_lex.lex_dqn.policies import (
     MlpPolicy,
 )
 
-LEX_UPDATES = ("joint", "threshold")
+LEX_UPDATES = ("joint", "threshold", "weighted")
 BOOTSTRAPS = ("lexicographic", "per_objective")
 
 
@@ -59,7 +59,11 @@ class LexDQN(BinnedDQN):
     :param n_objectives: K; inferred from the env's ``reward_space`` when None
     :param lex_update: ``"joint"`` (default): back-propagate the sum of all K TD losses at every gradient step;
         ``"threshold"`` (the original study): back-propagate only the first objective's loss that is not below
-        ``loss_threshold`` (the last one if all are)
+        ``loss_threshold`` (the last one if all are); ``"weighted"``: ``"joint"`` plus the Huber loss of the values
+        that the agent acts on, ``sum_k w_k Q_k`` against ``sum_k w_k`` times the targets (``w``: the
+        ``"lagrangian"`` weights, 1 for the other rules). Per objective, a Huber loss's gradient is small where
+        that objective's TD errors are (a low-reward objective beside a large one); the weighted term gives the
+        acted-on values the gradient of a scalar DQN on the weighted reward
     :param loss_threshold: the threshold of the ``"threshold"`` rule
     :param slack: relative tolerance of each objective's preferred bins, a fraction of ``|m|``: objective k keeps
         the bins with ``Q_k >= m - slack * |m| - absolute_slack - td_error_slack * rms_k``, ``m`` the best value
@@ -347,6 +351,16 @@ class LexDQN(BinnedDQN):
         if self.lex_update == "joint":
             self._step_losses.append(values)
             return losses.sum()
+        if self.lex_update == "weighted":
+            self._step_losses.append(values)
+            weights = getattr(self.q_net, "objective_weights", None)
+            if weights is None:
+                weights = th.ones(self.n_objectives, device=current_q_values.device)
+            shape = (1, -1) + (1,) * (current_q_values.dim() - 2)
+            weighted = F.smooth_l1_loss((weights.view(shape) * current_q_values).sum(dim=1),
+                                        (weights.view(shape) * target_q_values).sum(dim=1))  # fmt: skip
+            self._weighted_losses.append(float(weighted.detach()))
+            return losses.sum() + weighted
         not_below = np.flatnonzero(values >= self.loss_threshold)
         chosen = int(not_below[0]) if len(not_below) else self.n_objectives - 1
         masked = np.full_like(values, np.nan)
@@ -356,7 +370,10 @@ class LexDQN(BinnedDQN):
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self._step_losses: list[np.ndarray] = []
+        self._weighted_losses: list[float] = []
         super().train(gradient_steps, batch_size)
+        for loss in self._weighted_losses:
+            self.logger.record_mean("train/loss_weighted", loss)
         self.objective_losses = np.stack(self._step_losses)
         for k, losses in enumerate(self.objective_losses.T, start=1):
             for loss in losses:
