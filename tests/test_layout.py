@@ -166,7 +166,9 @@ def test_the_public_names_and_the_old_module_paths_still_import() -> None:
     assert set(PUBLIC_NAMES) <= set(sb3_lex.__all__)
     assert all(hasattr(sb3_lex, name) for name in sb3_lex.__all__)
     # the checkpoint names at their old module (YAML callback lists name classes by module), the test phase's command
-    for name in checkpoints.__all__:
+    # (the names that lived in sb3_lex.common.callbacks before checkpoints.py; names new since then need no old path)
+    new_names = {"CHECKPOINT_PREFIX", "CheckpointChoice", "checkpoint_problem", "choose_checkpoint"}
+    for name in sorted(set(checkpoints.__all__) - new_names):
         assert getattr(callbacks, name) is getattr(checkpoints, name)
     assert sb3_lex.test_phase.main is sb3_lex.evaluation.test_phase.main
     assert sb3_lex.test_phase.run_test_phase is sb3_lex.run_test_phase is sb3_lex.evaluation.run_test_phase
