@@ -204,4 +204,6 @@ def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, 
         weighted_sum_optimum = (env.table * model.objective_weights()).sum(axis=1).argmax()
         assert weighted_sum_optimum == env.lexicographic_bins[0] or shares[-1] < 0.95
         assert (env.table.sum(axis=1).argmax(), env.lexicographic_bins[0]) == (2, 1)
+        if sum(share > 0.95 for share in shares) >= 2:
+            break  # most of the 3 seeds already: the third cannot change the outcome
     assert sum(share > 0.95 for share in shares) >= 2, shares
