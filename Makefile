@@ -11,11 +11,12 @@ main:
 	$(PIP_INSTALL) -e .
 	python -m sb3_lex benchmark main --seeds 0-1 --workers 2 --train-args "--eval-freq 50000" -o runs/main
 
-# Set up and run the test suite (and the linter)
+# Set up and run the test suite (and the linter): one pytest-xdist worker per core (at most 4), each test module in
+# one worker (its module fixtures are built once)
 test:
 	$(PIP_INSTALL) -e ".[tests]"
 	ruff check .
-	python -m pytest -q --durations=10
+	python -m pytest -q --numprocesses=auto --maxprocesses=4 --dist loadscope --durations=10
 
 # The main job's install path as a new user meets it: a fresh virtual environment with the main job's install
 # alone (no extras), the CLI, the package's imports, and the smoke grid through sb3-lex benchmark with its report

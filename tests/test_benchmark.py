@@ -393,11 +393,10 @@ def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
     entry = load_hyperparams(algo, "Ant-v4")
     runs = [run for run in expand(GRID_ALIASES["main"], [0], budget="main") if run.point.algo == algo]
     assert len(runs) == (1 if algo == "binned_dqn" else 2)
+    per_order = {"n_timesteps", "env_wrapper", "lagrangian_base_weights"}  # the base weights follow the order
     for run in runs:
         hyperparams = run.point.hyperparams
-        assert {key: hyperparams[key] for key in set(entry) - {"n_timesteps", "env_wrapper"}} == {
-            key: entry[key] for key in set(entry) - {"n_timesteps", "env_wrapper"}
-        }
+        assert {key: hyperparams[key] for key in set(entry) - per_order} == {key: entry[key] for key in set(entry) - per_order}
         assert hyperparams["env_wrapper"][1] == entry["env_wrapper"][1] == {"sb3_lex.MultiDiscreteToBox": {"n_bins": 7}}
         assert run.n_timesteps == 300_000
     objectives = [run.point.hyperparams["env_wrapper"][0]["sb3_lex.MultiObjectiveReward"] for run in runs]
@@ -405,6 +404,10 @@ def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
         assert objectives == [{"objectives": "5FWD+HLT+CST", "scalar_reward": "sum"}]
     else:
         assert objectives == [{"objectives": "[5FWD,HLT,CST]"}, {"objectives": "[HLT,5FWD,CST]"}]
+        # the return-level rule, acting on FWD + HLT + CST in both orders while the constraints hold
+        assert [run.point.hyperparams["selection"] for run in runs] == ["lagrangian", "lagrangian"]
+        assert [run.point.hyperparams["lagrangian_base_weights"] for run in runs] == [[0.2, 1, 1], [1, 0.2, 1]]
+        assert entry["lagrangian_base_weights"] == [0.2, 1, 1]
 
 
 def test_a_change_of_the_zoo_recipe_changes_the_main_grids_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
