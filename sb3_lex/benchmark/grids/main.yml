@@ -32,10 +32,15 @@ groups:
     axes:
       reward:
         "[5FWD] [HLT] [CST]": {}
-  # The lexicographic agent, LexDQN's default rules (joint update, sequential selection), on two orders
+  # The lexicographic agent on two orders, with the zoo entry's return-level rule (selection: lagrangian,
+  # lex_update: weighted). Its base weights follow the order: both act on FWD + HLT + CST while the constraints hold
   lex:
     algo: lex_dqn
     axes:
       order:
-        "[5FWD,HLT,CST]": {env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[5FWD,HLT,CST]"}}]}
-        "[HLT,5FWD,CST]": {env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]}
+        "[5FWD,HLT,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[5FWD,HLT,CST]"}}]
+          lagrangian_base_weights: [0.2, 1, 1]
+        "[HLT,5FWD,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
+          lagrangian_base_weights: [1, 0.2, 1]

@@ -5,8 +5,10 @@
 
 # Ant: the recipe tuned in benchmarks/RESULTS.md ("R15": 7 bins, observation normalisation, 5-step returns,
 # per-dimension exploration decayed over the first 10% of the steps, LayerNorm, target copy every 1000 steps,
-# gamma 0.998), LexDQN's default rules
-# (joint update, sequential selection), 27-dim observations as in the original study.
+# gamma 0.998), 27-dim observations as in the original study, and the return-level rule ("LAG5" in RESULTS.md):
+# on Ant the per-step rules stand still (FWD 22 and 10 at 300k steps), the lagrangian rule walks.
+# lagrangian_base_weights follow the objectives' order: [0.2, 1, 1] acts on FWD + HLT + CST while the constraints
+# hold (0.2 undoes the 5 of 5FWD); for [HLT,5FWD,CST] write [1, 0.2, 1].
 Ant-v4: &ant
   n_timesteps: !!float 1e6
   policy: MlpPolicy
@@ -30,7 +32,11 @@ Ant-v4: &ant
   exploration_fraction: 0.1
   exploration_final_eps: 0.05
   per_dimension_exploration: true
-  slack: 0.01
+  selection: lagrangian
+  lex_update: weighted
+  lagrangian_base_weights: [0.2, 1, 1]
+  lagrangian_forgetting: 0.01
+  lagrangian_relax: 0.1
   policy_kwargs:
     net_arch: [512, 128]
     layer_norm: true
@@ -44,6 +50,7 @@ Ant-v5:
 # Other MuJoCo locomotion envs: the Ant recipe, as a starting point (not tuned)
 HalfCheetah-v5: &cheetah
   <<: *ant
+  lagrangian_base_weights: 1.0
   env_wrapper:
     - sb3_lex.MultiObjectiveReward:
         objectives: "[FWD,CST]"
@@ -53,6 +60,7 @@ HalfCheetah-v4: *cheetah
 
 Hopper-v5: &hopper
   <<: *ant
+  lagrangian_base_weights: 1.0
   env_wrapper:
     - sb3_lex.MultiObjectiveReward:
         objectives: "[FWD,HLT,CST]"
