@@ -42,6 +42,13 @@ CONFIGS: dict[str, dict[str, Any] | None] = {
     "threshold + sequential, slack=0.01": dict(lex_update="threshold", selection="sequential", **ORIGINAL_SLACK),
     "joint + intersection, slack=0.01": dict(lex_update="joint", selection="intersection", **ORIGINAL_SLACK),
     "joint + lagrangian (return-level, its defaults)": dict(selection="lagrangian"),
+    "weighted + lagrangian (the Ant recipe's loss)": dict(selection="lagrangian", lex_update="weighted"),
+    "joint + lagrangian, tolerance 0.01 + 1 sigma": dict(
+        selection="lagrangian", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0
+    ),
+    "weighted + lagrangian, tolerance 0.01 + 1 sigma": dict(
+        selection="lagrangian", lex_update="weighted", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0
+    ),
     "BinnedDQN on the sum": None,
 }
 

@@ -9,7 +9,9 @@ per-repeat ratios (agents timed back to back), which a drift slower than one rep
 second (``time.process_time``, one torch thread) are reported too: unlike wall time they do not count the time
 another process held the core. The "Ant recipe" rows train with the Ant-v4
 entries of ``zoo_hyperparams/`` instead (their bins, network, n-step returns, exploration and observation
-normalisation), with the same batch size and buffer as the others.
+normalisation), with the same batch size and buffer as the others; LexDQN's recipe is the return-level rule
+(``selection="lagrangian"``, ``lex_update="weighted"``), and "LexDQN per-step (Ant recipe)" the same recipe on the
+per-step rule it had before.
 
     python benchmarks/throughput.py --steps 20000 --repeats 3
 """
@@ -30,6 +32,8 @@ from sb3_lex import BinnedDQN
 from sb3_lex.common.wrappers import MultiDiscreteToBox
 
 ENV_ID = "Ant-v4"
+#: LexDQN's per-step rules as the Ant recipe had them before the return-level rule replaced them
+PER_STEP_RULE = dict(selection="sequential", lex_update="joint", slack=0.01)
 
 
 class FlatBinProxy(gym.ActionWrapper):
@@ -78,9 +82,8 @@ def agents(args: argparse.Namespace) -> dict[str, Callable]:
         made[f"{name} (Ant recipe)"] = lambda algo=algo, name=name, objectives=objectives: recipe_model(
             algo, objectives, kwargs
         )
-    made["LexDQN lagrangian (Ant recipe)"] = lambda: recipe_model(
-        "lex_dqn", "[5FWD,HLT,CST]", kwargs, selection="lagrangian", lagrangian_base_weights=[0.2, 1, 1]
-    )
+    # The recipe's LexDQN acts on the return-level rule; its previous per-step rule, for the ratio between the two
+    made["LexDQN per-step (Ant recipe)"] = lambda: recipe_model("lex_dqn", "[5FWD,HLT,CST]", kwargs, **PER_STEP_RULE)
     if args.agents:
         unknown = sorted(set(args.agents) - set(made))
         if unknown:
@@ -150,6 +153,9 @@ def main() -> None:
             f"| {statistics.median(cpu[name]):.0f} | {median_ratio(cpu[name], cpu['SB3 DQN']):.2f} "
             f"| {median_ratio(cpu[name], cpu['BinnedDQN']):.2f} |"
         )
+    if "LexDQN (Ant recipe)" in made and "LexDQN per-step (Ant recipe)" in made:
+        rule, per_step = cpu["LexDQN (Ant recipe)"], cpu["LexDQN per-step (Ant recipe)"]
+        print(f"\nLexDQN's return-level rule against its per-step rule, steps per CPU s: {median_ratio(rule, per_step):.2f}x")
 
 
 if __name__ == "__main__":
