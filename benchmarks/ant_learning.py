@@ -13,14 +13,18 @@ components.
     python benchmarks/ant_learning.py --evaluate runs/main/*/ --tag main --out benchmarks/out/study
     # SB3's SAC with RL Zoo's Ant-v4 hyperparameters, same evaluation
     python benchmarks/ant_learning.py --algo sac --timesteps 100000 --seeds 0 1
+    # side by side at equal CPU time: evaluations at 600 and 1800 s of training CPU time, stopping at 1800 s
+    python benchmarks/ant_learning.py --algo td3 --timesteps 300000 --seeds 0 --cpu-marks 600 1800 --max-cpu-seconds 1800
 
 Hyperparameters: the Ant-v4 entry of ``zoo_hyperparams/<algo>.yml`` (the recipe ``sb3-lex train`` uses; RL Zoo's
-``hyperparams/sac.yml`` values for SAC) updated by ``--hyperparams`` (JSON). As in RL Zoo's YAML, ``n_bins`` (the
+``hyperparams/sac.yml`` and ``td3.yml`` entries, read from the installed rl_zoo3, for SAC and TD3) updated by
+``--hyperparams`` (JSON). As in RL Zoo's YAML, ``n_bins`` (the
 entry's ``MultiDiscreteToBox`` wrapper) sizes the action wrapper and ``normalize`` (true, or VecNormalize's kwargs)
 normalises observations (``norm_reward`` stays off: LexDQN reads reward vectors). The entry's reward wrapper is
 replaced by ``--objectives``. Seeds run in parallel processes (``--workers``, one torch
 thread each); one JSON file per run, with the evaluation curve (every ``--eval-every`` steps, 5 episodes, and the
-training seconds spent until then) and how many greedy episodes ended with the torso too high (a jump, z > 1) or
+training seconds spent until then, wall and CPU, evaluations excluded; ``--cpu-marks`` adds evaluations where the
+training CPU time first reaches each mark) and how many greedy episodes ended with the torso too high (a jump, z > 1) or
 too low (a fall), goes to ``--out`` with the final model (``.zip``, and ``.vecnormalize.pkl`` when normalised).
 ``benchmarks/ant_curves.py`` plots them.
 """
@@ -36,11 +40,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+import yaml
 from rl_zoo3.utils import linear_schedule
-from stable_baselines3 import SAC
+from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox, MultiObjectiveReward
@@ -49,15 +55,32 @@ from sb3_lex.zoo import load_hyperparams
 
 ENV_ID = "Ant-v4"
 COMPONENTS = ("FWD", "HLT", "CST")
-ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN, "sac": SAC}
-# RL Zoo's hyperparams/sac.yml for Ant-v4 (mujoco defaults)
-SAC_ZOO_HYPERPARAMS: dict[str, Any] = dict(learning_starts=10_000)
+ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN, "sac": SAC, "td3": TD3}
+#: The peers, trained with RL Zoo's own Ant-v4 entries
+ZOO_PEERS = ("sac", "td3")
+
+
+def zoo_peer_hyperparams(algo: str) -> dict[str, Any]:
+    """RL Zoo's Ant-v4 entry of ``hyperparams/<algo>.yml`` (the installed rl_zoo3) as constructor kwargs."""
+    import rl_zoo3
+
+    entry = yaml.safe_load((Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml").read_text())[ENV_ID]
+    entry = {key: value for key, value in entry.items() if key not in ("n_timesteps", "policy")}
+    if isinstance(entry.get("policy_kwargs"), str):  # RL Zoo writes "dict(net_arch=[400, 300])"
+        entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict})  # as rl_zoo3 itself reads it
+    noise_type, noise_std = entry.pop("noise_type", None), entry.pop("noise_std", None)
+    if noise_type is not None:
+        if noise_type != "normal":
+            raise ValueError(f"{algo}.yml {ENV_ID}: noise_type {noise_type!r} is not handled here, only 'normal'")
+        dims = gym.make(ENV_ID).action_space.shape[0]
+        entry["action_noise"] = NormalActionNoise(np.zeros(dims), noise_std * np.ones(dims))
+    return entry
 
 
 def recipe(algo: str) -> dict[str, Any]:
     """The YAML entry of Ant-v4 for ``algo`` as constructor kwargs, plus ``n_bins`` and ``normalize``."""
-    if algo == "sac":
-        return dict(SAC_ZOO_HYPERPARAMS)
+    if algo in ZOO_PEERS:
+        return zoo_peer_hyperparams(algo)
     entry = load_hyperparams(algo, ENV_ID)
     for key in ("n_timesteps", "policy", "callback", "env_kwargs"):
         entry.pop(key, None)
@@ -129,26 +152,41 @@ def evaluate(model: BaseAlgorithm, episodes: int, seed: int, normalizer: VecNorm
 
 
 class EvaluationCurve(BaseCallback):
-    """Greedy evaluation every ``every`` steps; also records the training time spent (evaluations excluded)."""
+    """
+    Greedy evaluation every ``every`` steps, and where the training CPU time first reaches each of ``cpu_marks``
+    (seconds); records the training time spent until then, wall and CPU (``time.process_time``: one torch thread,
+    so the seconds of one core), evaluations excluded. Training stops once the CPU time reaches ``max_cpu_seconds``.
+    """
 
-    def __init__(self, every: int, episodes: int, seed: int) -> None:
+    def __init__(
+        self, every: int, episodes: int, seed: int, cpu_marks: list[float] = (), max_cpu_seconds: float | None = None
+    ) -> None:
         super().__init__()
         self.every, self.episodes, self.seed = every, episodes, seed
+        self.cpu_marks, self.max_cpu_seconds = sorted(cpu_marks), max_cpu_seconds
         self.points: list[dict[str, float]] = []
-        self._eval_seconds = 0.0
+        self._eval_seconds = self._eval_cpu_seconds = 0.0
 
     def _on_training_start(self) -> None:
-        self._start = time.perf_counter()
+        self._start, self._start_cpu = time.perf_counter(), time.process_time()
+
+    def train_cpu_seconds(self) -> float:
+        return time.process_time() - self._start_cpu - self._eval_cpu_seconds
 
     def _on_step(self) -> bool:
-        if self.num_timesteps % self.every == 0:
-            tic = time.perf_counter()
+        cpu_seconds = self.train_cpu_seconds()
+        mark = self.cpu_marks.pop(0) if self.cpu_marks and cpu_seconds >= self.cpu_marks[0] else None
+        if self.num_timesteps % self.every == 0 or mark is not None:
+            tic, tic_cpu = time.perf_counter(), time.process_time()
             train_seconds = tic - self._start - self._eval_seconds
             result = evaluate(self.model, self.episodes, self.seed)
-            self.points.append({"timesteps": self.num_timesteps, "train_seconds": train_seconds, **result})
+            point = {"timesteps": self.num_timesteps, "train_seconds": train_seconds, "train_cpu_seconds": cpu_seconds}
+            self.points.append({**point, **({"cpu_mark": mark} if mark is not None else {}), **result})
             self._eval_seconds += time.perf_counter() - tic
-            print(f"  [{self.num_timesteps}] return {result['return']:.1f} FWD {result['FWD']:.1f}", flush=True)
-        return True
+            self._eval_cpu_seconds += time.process_time() - tic_cpu
+            at = f" (CPU mark {mark:.0f} s)" if mark is not None else ""
+            print(f"  [{self.num_timesteps}{at}] return {result['return']:.1f} FWD {result['FWD']:.1f}", flush=True)
+        return self.max_cpu_seconds is None or cpu_seconds < self.max_cpu_seconds
 
 
 class LagrangianTrace(BaseCallback):
@@ -177,13 +215,17 @@ def run(config: dict[str, Any]) -> dict[str, Any]:
     normalize = normalize_kwargs(hyperparams.pop("normalize", False))
     env = make_env(config["objectives"], n_bins, normalize)
     model = ALGOS[config["algo"]]("MlpPolicy", env, seed=config["seed"], **hyperparams)
-    curve = EvaluationCurve(config["eval_every"], 5, 20_000 + config["seed"])
+    curve = EvaluationCurve(
+        config["eval_every"], 5, 20_000 + config["seed"], config.get("cpu_marks") or [], config.get("max_cpu_seconds")
+    )
     start = time.perf_counter()
     trace = LagrangianTrace()
     model.learn(config["timesteps"], callback=[curve, trace])
     train_seconds = time.perf_counter() - start - curve._eval_seconds
+    train_cpu_seconds = curve.train_cpu_seconds()
     final = evaluate(model, config["eval_episodes"], 10_000 + config["seed"])
-    result = {**config, "train_seconds": train_seconds, **final, "curve": curve.points}
+    result = {**config, "train_seconds": train_seconds, "train_cpu_seconds": train_cpu_seconds,
+              "trained_timesteps": model.num_timesteps, **final, "curve": curve.points}  # fmt: skip
     if trace.points:
         result["lagrangian"] = trace.points
     out = Path(config["out"])
@@ -238,6 +280,11 @@ def main() -> None:
     parser.add_argument("--hyperparams", type=json.loads, default={}, help="JSON overrides of the YAML recipe")
     parser.add_argument("--tag", default="default", help="names this configuration in the output files")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--cpu-marks", type=float, nargs="+", default=[], metavar="SECONDS",
+        help="also evaluate where the training CPU time first reaches each of these (equal-time comparisons)",
+    )  # fmt: skip
+    parser.add_argument("--max-cpu-seconds", type=float, default=None, help="stop training at this CPU time")
     parser.add_argument("--out", default="benchmarks/out")
     parser.add_argument(
         "--evaluate", nargs="+", type=Path, metavar="RUN",
@@ -250,13 +297,16 @@ def main() -> None:
         return
     if args.algo == "lex_dqn" and args.objectives is None:
         parser.error("--algo lex_dqn needs --objectives, e.g. '[5FWD,HLT,CST]'")
-    if args.algo == "sac" and args.objectives is not None:
-        parser.error("--algo sac trains on the standard reward only")
+    if args.algo in ZOO_PEERS and args.objectives is not None:
+        parser.error(f"--algo {args.algo} trains on the standard reward only")
+    if any(mark <= 0 for mark in args.cpu_marks) or (args.max_cpu_seconds is not None and args.max_cpu_seconds <= 0):
+        parser.error(f"--cpu-marks and --max-cpu-seconds must be > 0, got {args.cpu_marks} and {args.max_cpu_seconds}")
 
     configs = [
         dict(
             algo=args.algo, objectives=args.objectives, timesteps=args.timesteps, seed=seed, eval_episodes=args.eval_episodes,
             eval_every=args.eval_every, hyperparams=args.hyperparams, tag=args.tag, out=args.out,
+            cpu_marks=args.cpu_marks, max_cpu_seconds=args.max_cpu_seconds,
         )
         for seed in args.seeds
     ]  # fmt: skip
