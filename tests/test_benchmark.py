@@ -370,10 +370,15 @@ def test_a_folder_made_with_another_grid_is_refused_before_anything_is_written(
         check_identities(expand(extended, [0]), output, expand_grid)
 
 
+# A local Ray starts a dozen processes: on a loaded 2-core machine (a training beside the suite's two workers) its
+# start alone took minutes, and the whole test passed 600 s
+@pytest.mark.timeout(1500)
 def test_ray_executor_runs_the_grid_and_writes_the_report(tmp_path: Path, tiny_grid: Path) -> None:
     pytest.importorskip("ray")
     output = tmp_path / "runs"
-    result = _benchmark(str(tiny_grid), "--executor", "ray", "--workers", "2", "-o", str(output), "--report-args", REPORT_ARGS)
+    result = _benchmark(
+        str(tiny_grid), "--executor", "ray", "--workers", "2", "-o", str(output), "--report-args", REPORT_ARGS, timeout=1400
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "on the ray executor" in result.stdout
     for name in ("scalar__s0", "lex_16__s0"):
