@@ -180,11 +180,16 @@ def test_other_rules_have_no_multipliers():
         model.objective_weights()
 
 
-# With the defaults (1% + 1 standard error). A looser tolerance admits what it promises: with 5% + 2 standard errors
-# the ties table ends in a mix at the switching weight (0.53 and 0.49 of the choices optimal on seeds 0 and 1,
-# benchmarks/RESULTS.md), a policy within 5% of objective 1's best
-@pytest.mark.parametrize("table", [None, LEX_TIES_TABLE], ids=["lex_choice", "three_objectives_with_ties"])
-def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, one_thread):
+# With ties the defaults (5% + 2 standard errors) admit what they promise: a policy within 5% of objective 1's best,
+# here a mix at the switching weight (0.53 and 0.49 of the choices optimal on seeds 0 and 1, benchmarks/RESULTS.md);
+# the exact optimum needs a tighter tolerance
+TIGHT = dict(lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0)
+
+
+@pytest.mark.parametrize(
+    "table, tolerances", [(None, {}), (LEX_TIES_TABLE, TIGHT)], ids=["lex_choice", "three_objectives_with_ties"]
+)
+def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, tolerances, one_thread):
     """
     The base weights (1 for every objective) make the agent start on the sum, whose optimum is bin 2 on both
     tables (a random agent picks the lexicographic bin 1/5 of the time); the constraint on objective 1 (and, with
@@ -193,7 +198,7 @@ def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, 
     shares = []
     for seed in range(3):
         env = LexChoiceEnv(table=table)
-        model = LexDQN("MlpPolicy", env, selection="lagrangian", seed=seed, **LEX_CHOICE_HYPERPARAMS)
+        model = LexDQN("MlpPolicy", env, selection="lagrangian", seed=seed, **tolerances, **LEX_CHOICE_HYPERPARAMS)
         model.learn(5000)
         shares.append(evaluate_lex_choice(model, table=table)[0])
         weighted_sum_optimum = (env.table * model.objective_weights()).sum(axis=1).argmax()

@@ -35,13 +35,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: Defaults of LexDQN's lagrangian options (benchmarks/lex_choice.py and the Ant study of benchmarks/RESULTS.md)
-# 1% + 1 standard error: 10/10 seeds at LexChoiceEnv's optimum (5% + 2 standard errors, the first default: 6/10)
-DEFAULT_TOLERANCE = 0.01
+DEFAULT_TOLERANCE = 0.05
 DEFAULT_ABSOLUTE_TOLERANCE = 0.0
 DEFAULT_PID = (0.5, 0.05, 0.5)
 DEFAULT_RELAX = 0.01
 DEFAULT_SMOOTHING = 0.9
-DEFAULT_NOISE_TOLERANCE = 1.0
+DEFAULT_NOISE_TOLERANCE = 2.0
 DEFAULT_FORGETTING = 0.0
 
 

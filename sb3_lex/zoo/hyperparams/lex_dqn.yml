@@ -37,9 +37,6 @@ Ant-v4: &ant
   lagrangian_base_weights: [0.2, 1, 1]
   lagrangian_forgetting: 0.01
   lagrangian_relax: 0.1
-  # the tolerance of the Ant study (5% + 2 standard errors), looser than the constructor's default
-  lagrangian_tolerance: 0.05
-  lagrangian_noise_tolerance: 2.0
   policy_kwargs:
     net_arch: [512, 128]
     layer_norm: true
