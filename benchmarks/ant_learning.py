@@ -33,6 +33,7 @@ import argparse
 import json
 import pickle
 import time
+from collections.abc import Sequence
 from multiprocessing import Pool
 from pathlib import Path
 from typing import Any
@@ -159,7 +160,7 @@ class EvaluationCurve(BaseCallback):
     """
 
     def __init__(
-        self, every: int, episodes: int, seed: int, cpu_marks: list[float] = (), max_cpu_seconds: float | None = None
+        self, every: int, episodes: int, seed: int, cpu_marks: Sequence[float] = (), max_cpu_seconds: float | None = None
     ) -> None:
         super().__init__()
         self.every, self.episodes, self.seed = every, episodes, seed
@@ -174,9 +175,11 @@ class EvaluationCurve(BaseCallback):
         return time.process_time() - self._start_cpu - self._eval_cpu_seconds
 
     def _on_step(self) -> bool:
-        cpu_seconds = self.train_cpu_seconds()
+        timed = bool(self.cpu_marks) or self.max_cpu_seconds is not None  # the clock is read per step only then
+        cpu_seconds = self.train_cpu_seconds() if timed else None
         mark = self.cpu_marks.pop(0) if self.cpu_marks and cpu_seconds >= self.cpu_marks[0] else None
         if self.num_timesteps % self.every == 0 or mark is not None:
+            cpu_seconds = self.train_cpu_seconds() if cpu_seconds is None else cpu_seconds
             tic, tic_cpu = time.perf_counter(), time.process_time()
             train_seconds = tic - self._start - self._eval_seconds
             result = evaluate(self.model, self.episodes, self.seed)
