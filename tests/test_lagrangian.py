@@ -7,6 +7,7 @@ options, and learning the lexicographic optimum where the weighted sum's optimum
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.env_util import make_vec_env
 from tbparse import SummaryReader
 
 from sb3_lex import LexDQN
@@ -164,6 +165,9 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(lagrangian_smoothing=1.0), r"lagrangian_smoothing must lie in \[0, 1\), got 1.0"),
         (dict(lagrangian_forgetting=1.0), r"lagrangian_forgetting must lie in \[0, 1\), got 1.0"),
         (dict(lagrangian_forgetting=-0.01), r"lagrangian_forgetting must lie in \[0, 1\), got -0.01"),
+        (dict(lagrangian_greedy_episodes=1.0), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got 1.0"),
+        (dict(lagrangian_greedy_episodes=True), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got True"),
+        (dict(selection="sequential", lagrangian_greedy_episodes=0.2), "needs selection='lagrangian', got 'sequential'"),
         (dict(selection="weighted"), "selection must be one of"),
         (dict(lex_update="sum"), "lex_update must be one of"),
     ],
@@ -171,6 +175,35 @@ def test_state_logs_and_save_load(tmp_path):
 def test_bad_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
         LexDQN("MlpPolicy", LexChoiceEnv(), **{"selection": "lagrangian", **kwargs}, **SMALL)
+
+
+def test_greedy_episodes_act_greedily_and_alone_feed_the_constraints():
+    # epsilon 1: every exploratory action is random, so a greedy episode is told apart by its actions
+    random_actions = dict(exploration_initial_eps=1.0, exploration_final_eps=1.0)
+    env = make_vec_env(LexChoiceEnv, n_envs=2, seed=0)
+    model = LexDQN("MlpPolicy", env, selection="lagrangian", lagrangian_greedy_episodes=0.5, seed=0,
+                   **random_actions, **SMALL)  # fmt: skip
+    fed = []
+    update = model._update_lagrangian
+    model._update_lagrangian = lambda episode_return: (fed.append(model._greedy_envs.copy()), update(episode_return))
+    model.learn(1000)
+    # LexChoiceEnv's episodes last 5 steps: ~190 end after learning_starts, about half of them drawn greedy
+    assert 60 <= len(fed) <= 130 and model.lagrangian_state.episodes == len(fed)
+    assert all(flags.any() for flags in fed)
+    observations = np.stack([model.observation_space.sample() for _ in range(2)])
+    greedy_bins = model.predict(observations, deterministic=True)[0]
+    model._greedy_envs[:] = [True, False]
+    model._last_obs = observations
+    rollout = np.stack([model._sample_action(learning_starts=0)[0] for _ in range(50)])  # (50, 2 envs, D)
+    assert (rollout[:, 0] == greedy_bins[0]).all()
+    assert (rollout[:, 1] != greedy_bins[1]).any()  # the other env explores
+    # outside a rollout, predict() explores as ever
+    model._greedy_envs[:] = True
+    assert any((model.predict(observations)[0] != greedy_bins).any() for _ in range(20))
+    # before learning_starts no episode is drawn greedy (its actions are random anyway)
+    fresh = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_greedy_episodes=0.9, **SMALL)
+    fresh._draw_episode_modes(np.ones(1, dtype=bool))
+    assert not fresh._greedy_envs.any()
 
 
 def test_other_rules_have_no_multipliers():

@@ -393,17 +393,17 @@ def test_scalarised_exploration_is_drawn_per_episode():
     np.random.seed(0)
     shares = []
     for _ in range(2000):
-        model._draw_scalarised_episodes(np.ones(4, dtype=bool))
+        model._draw_episode_modes(np.ones(4, dtype=bool))
         shares.append(model._scalarised_envs.mean())
     assert np.mean(shares) == pytest.approx(0.3, abs=0.02)
     # envs whose episodes go on keep their draw
     flags = model._scalarised_envs.copy()
-    model._draw_scalarised_episodes(np.array([True, False, False, False]))
+    model._draw_episode_modes(np.array([True, False, False, False]))
     np.testing.assert_array_equal(model._scalarised_envs[1:], flags[1:])
     # learning draws once at its start and again at every episode end
     model = LexDQN("MlpPolicy", LexChoiceEnv(), scalarised_exploration=0.5, **SMALL)
-    draws, draw = [], model._draw_scalarised_episodes
-    model._draw_scalarised_episodes = lambda starting: (draws.append(int(starting.sum())), draw(starting))
+    draws, draw = [], model._draw_episode_modes
+    model._draw_episode_modes = lambda starting: (draws.append(int(starting.sum())), draw(starting))
     model.learn(200)
     assert model._finished_episodes > 5 and sum(draws) == model._finished_episodes + 1
     # a share set to 0 ends the scalarised episodes as they finish

@@ -115,6 +115,12 @@ class LexDQN(BinnedDQN):
     :param lagrangian_forgetting: ``"lagrangian"``: in [0, 1), the share of the gap to a lower smoothed return
         that the tracked best ``Jhat_k`` gives up per episode. 0 (default): the exact best, a fixed bound;
         above 0, a best not reached again is given up slowly (learners whose returns peak and settle: Ant)
+    :param lagrangian_greedy_episodes: ``"lagrangian"``: share, in [0, 1), of training episodes (drawn per env at
+        each episode start, once ``learning_starts`` has passed) that act greedily, without epsilon or
+        ``bin_noise_std``, and then only these episodes' returns feed the constraints: ``J_k`` measures the greedy
+        policy that evaluation sees, not its exploratory version (on Ant, a greedy gait can bounce out of the
+        healthy range while the exploratory one does not). They are still stored and trained on. 0 (default):
+        every training episode feeds the constraints
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -146,6 +152,7 @@ class LexDQN(BinnedDQN):
         lagrangian_relax: float = DEFAULT_RELAX,
         lagrangian_smoothing: float = DEFAULT_SMOOTHING,
         lagrangian_forgetting: float = DEFAULT_FORGETTING,
+        lagrangian_greedy_episodes: float = 0.0,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -165,6 +172,14 @@ class LexDQN(BinnedDQN):
             isinstance(scalarised_exploration, int | float) and 0.0 <= scalarised_exploration <= 1.0
         ):
             raise ValueError(f"scalarised_exploration must be a share in [0, 1], got {scalarised_exploration!r}")
+        if isinstance(lagrangian_greedy_episodes, bool) or not (
+            isinstance(lagrangian_greedy_episodes, int | float) and 0.0 <= lagrangian_greedy_episodes < 1.0
+        ):
+            raise ValueError(f"lagrangian_greedy_episodes must be a share in [0, 1), got {lagrangian_greedy_episodes!r}")
+        if lagrangian_greedy_episodes > 0 and selection != "lagrangian":
+            raise ValueError(
+                f"lagrangian_greedy_episodes={lagrangian_greedy_episodes!r} needs selection='lagrangian', got {selection!r}"
+            )
         _check_lagrangian_options(lagrangian_pid, lagrangian_relax, lagrangian_smoothing, lagrangian_forgetting)
         slacks = dict(
             slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
@@ -195,6 +210,7 @@ class LexDQN(BinnedDQN):
         self.lagrangian_relax = lagrangian_relax
         self.lagrangian_smoothing = lagrangian_smoothing
         self.lagrangian_forgetting = lagrangian_forgetting
+        self.lagrangian_greedy_episodes = lagrangian_greedy_episodes
         # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
@@ -250,6 +266,8 @@ class LexDQN(BinnedDQN):
         # Which envs' current episodes act on the summed values (scalarised_exploration), and whether predict() is
         # choosing a training action
         self._scalarised_envs = np.zeros(self.n_envs, dtype=bool)
+        # Which envs' current episodes act greedily and feed the constraints (lagrangian_greedy_episodes)
+        self._greedy_envs = np.zeros(self.n_envs, dtype=bool)
         self._in_rollout = False
         if self.selection == "lagrangian":
             self._setup_lagrangian()
@@ -306,7 +324,8 @@ class LexDQN(BinnedDQN):
         if self.lagrangian_state is not None:
             self._episode_vector_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
             for env_index in np.flatnonzero(dones):
-                self._update_lagrangian(self._episode_vector_returns[env_index])
+                if self.lagrangian_greedy_episodes == 0 or self._greedy_envs[env_index]:
+                    self._update_lagrangian(self._episode_vector_returns[env_index])
                 self._episode_vector_returns[env_index] = 0.0
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
@@ -396,20 +415,51 @@ class LexDQN(BinnedDQN):
         resets = reset_num_timesteps or self._last_obs is None  # as OffPolicyAlgorithm decides to reset the env
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if resets:
-            self._draw_scalarised_episodes(np.ones(self.n_envs, dtype=bool))
+            self._draw_episode_modes(np.ones(self.n_envs, dtype=bool))
             if self.lagrangian_state is not None:
                 self._episode_vector_returns[:] = 0.0
         return result
 
-    def _draw_scalarised_episodes(self, starting: np.ndarray) -> None:
-        """Draws, for the envs whose episodes start, whether they act on the summed values."""
+    def _draw_episode_modes(self, starting: np.ndarray) -> None:
+        """Draws, for the envs whose episodes start, whether they act on the summed values, and whether greedily."""
         if self.scalarised_exploration == 0:
             self._scalarised_envs[starting] = False
         elif starting.any():
             self._scalarised_envs[starting] = np.random.rand(int(starting.sum())) < self.scalarised_exploration
+        # Before learning_starts the actions are random whatever the draw: such an episode measures nothing
+        if self.lagrangian_greedy_episodes == 0 or self.num_timesteps < self.learning_starts:
+            self._greedy_envs[starting] = False
+        elif starting.any():
+            self._greedy_envs[starting] = np.random.rand(int(starting.sum())) < self.lagrangian_greedy_episodes
 
     def _on_episodes_end(self, ended: np.ndarray) -> None:
-        self._draw_scalarised_episodes(ended)
+        self._draw_episode_modes(ended)
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """
+        Epsilon-greedy action (greedy when ``deterministic``, and in the training episodes drawn by
+        ``lagrangian_greedy_episodes``): bin indices, shape ``(D,)`` per observation.
+
+        :param observation: the input observation
+        :param state: The last states (unused, no recurrent policies)
+        :param episode_start: The last masks (unused)
+        :param deterministic: Whether or not to return deterministic actions.
+        :return: the model's action and the next state
+        """
+        greedy = self._greedy_envs if self._in_rollout and not deterministic else None
+        if greedy is None or not greedy.any():
+            return super().predict(observation, state, episode_start, deterministic)
+        greedy_action, greedy_state = super().predict(observation, state, episode_start, deterministic=True)
+        if greedy.all():
+            return greedy_action, greedy_state
+        action, state = super().predict(observation, state, episode_start, deterministic)
+        return np.where(greedy.reshape(-1, *([1] * (action.ndim - 1))), greedy_action, action), state
 
     def _behaviour_greedy(
         self,
