@@ -150,7 +150,7 @@ def test_the_best_model_follows_the_chosen_metric(tmp_path, one_thread):
             return True
 
     # one evaluation callback per metric, on identically seeded envs: the greedy episodes are the same for all three
-    metrics = {None: "eval/mean_obj1", "obj2": "eval/mean_obj2", "reward": "eval/mean_reward"}
+    metrics = {"obj1": "eval/mean_obj1", "obj2": "eval/mean_obj2", "reward": "eval/mean_reward"}
     callbacks = [
         LexEvalCallback(
             eval_env(None), best_metric=metric, callback_on_new_best=OnNewBest(), n_eval_episodes=5, eval_freq=100,
@@ -178,6 +178,57 @@ def test_the_best_model_follows_the_chosen_metric(tmp_path, one_thread):
         assert LexDQN.load(folder / "best_model.zip").num_timesteps == saved[name][-1]
         assert np.load(folder / "evaluations.npz")["timesteps"].tolist() == steps.tolist()
     assert saved["obj1"] != saved["reward"] or saved["obj2"] != saved["reward"]  # the metric makes a difference
+
+
+# Objective 1 is 1 per step whatever the bin: every evaluation ties on it exactly, and objective 2 decides
+TIED_FIRST_OBJECTIVE = np.array([[1.0, 0.0], [1.0, 1.0], [1.0, 2.0], [1.0, 0.5], [1.0, 3.0]], dtype=np.float32)
+
+
+def test_the_default_best_model_of_a_lex_model_is_lexicographic(tmp_path, one_thread):
+    def tied_env() -> DummyVecEnv:
+        env = DummyVecEnv([lambda: make_test_env(LexChoiceEnv(table=TIED_FIRST_OBJECTIVE), "[R0,R1]", patience=None)])
+        env.seed(7)
+        return env
+
+    model = LexDQN("MlpPolicy", MultiObjectiveReward(LexChoiceEnv(table=TIED_FIRST_OBJECTIVE), "[R0,R1]"), seed=0,
+                   tensorboard_log=str(tmp_path / "tb"), **{**LEX_CHOICE_HYPERPARAMS, "learning_starts": 50})  # fmt: skip
+    saved: dict[str, list[int]] = {}
+
+    class OnNewBest(BaseCallback):
+        def _on_step(self) -> bool:
+            saved.setdefault(self.parent.best_metric, []).append(self.parent.num_timesteps)
+            return True
+
+    callbacks = {
+        metric: LexEvalCallback(tied_env(), best_metric=metric, callback_on_new_best=OnNewBest(), n_eval_episodes=5,
+                                eval_freq=100, best_model_save_path=str(tmp_path / str(metric)), verbose=0)
+        for metric in (None, "obj1")
+    }  # fmt: skip
+    model.learn(1000, callback=list(callbacks.values()))
+    assert callbacks[None].best_metric == "lexicographic"
+    logged = SummaryReader(str(tmp_path / "tb")).scalars
+    first = logged[logged["tag"] == "eval/mean_obj1"].groupby("step")["value"].first()
+    second = logged[logged["tag"] == "eval/mean_obj2"].groupby("step")["value"].first()
+    assert (first == 5.0).all()
+    # "obj1" keeps the first model for good; the lexicographic metric follows objective 2 where objective 1 ties
+    assert saved["obj1"] == [100]
+    improvements = [int(step) for i, (step, v) in enumerate(second.items()) if i == 0 or v > second.iloc[:i].max()]
+    assert saved["lexicographic"] == improvements and len(improvements) >= 2
+    record = json.loads((tmp_path / "None" / "best_model.json").read_text())
+    assert record == {"metric": "lexicographic", "value": [5.0, pytest.approx(second.max(), rel=1e-5)],
+                      "num_timesteps": improvements[-1]}  # fmt: skip
+    # a resumed run reads the saved best back as the same tuple
+    resumed = LexEvalCallback(tied_env(), best_model_save_path=str(tmp_path / "None"), eval_freq=100, verbose=0)
+    resumed.init_callback(model)
+    assert resumed.best_metric_value == pytest.approx((5.0, second.max()), rel=1e-5)
+    assert isinstance(resumed.best_metric_value, tuple)
+
+
+def test_the_lexicographic_metric_needs_objectives(one_thread):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=3, learning_starts=10)
+    env = DummyVecEnv([lambda: make_test_env(gym.make("Pendulum-v1"), None, patience=None)])
+    with pytest.raises(ValueError, match=r"best_metric='lexicographic' needs the objectives obj1..objK .*n_objectives=0"):
+        model.learn(20, callback=LexEvalCallback(env, best_metric="lexicographic", n_eval_episodes=1, eval_freq=10))
 
 
 def test_an_unknown_best_metric_names_the_available_ones(one_thread):

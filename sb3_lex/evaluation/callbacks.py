@@ -37,9 +37,11 @@ class LexEvalCallback(EvalCallback):
     (calls are counted from the model's step) and, with the checkpoint's resume state, on the same episodes.
 
     :param eval_env: the evaluation env
-    :param best_metric: ``"reward"`` (the mean return), ``"length"``, ``"obj<k>"`` (the mean sum of objective k)
-        or a component's name (``"FWD"``); None: ``"obj1"`` for a model with several objectives (LexDQN), else
-        ``"reward"``
+    :param best_metric: ``"reward"`` (the mean return), ``"length"``, ``"obj<k>"`` (the mean sum of objective k),
+        a component's name (``"FWD"``), or ``"lexicographic"``: the objectives' means ``(obj1, ..., objK)`` compared
+        in order, a later objective deciding where the earlier ones tie exactly (a health reward at its maximum in
+        every episode: ``[HLT,5FWD,CST]`` would otherwise keep the first model that stands for 1000 steps). None:
+        ``"lexicographic"`` for a model with objectives (LexDQN), else ``"reward"``
     :param callback_on_new_best: called when the best metric improves
     :param callback_after_eval: called after every evaluation
     :param n_eval_episodes: episodes per evaluation
@@ -68,7 +70,9 @@ class LexEvalCallback(EvalCallback):
         warn: bool = True,
     ) -> None:
         if best_metric is not None and not isinstance(best_metric, str):
-            raise ValueError(f"best_metric must be 'reward', 'length', 'obj<k>' or a component's name, got {best_metric!r}")
+            raise ValueError(
+                f"best_metric must be 'reward', 'length', 'obj<k>', 'lexicographic' or a component's name, got {best_metric!r}"
+            )
         # The parent's best model follows the mean return: this class keeps its own, by best_metric
         super().__init__(
             eval_env,
@@ -88,8 +92,9 @@ class LexEvalCallback(EvalCallback):
         self.callback_on_new_best_metric = callback_on_new_best
         if callback_on_new_best is not None:
             callback_on_new_best.parent = self
-        self.best_metric_value = -np.inf
-        self.last_metric_value = -np.inf
+        # a number, or ("lexicographic") a tuple of the objectives' means; None before the first evaluation
+        self.best_metric_value: float | tuple[float, ...] | None = None
+        self.last_metric_value: float | tuple[float, ...] | None = None
         #: the values of each episode of the last evaluation (see :class:`EpisodeTotals`), with ``"cutoff"`` flags
         self.last_episodes: list[dict[str, float]] = []
         self._totals: list[EpisodeTotals] = []
@@ -98,7 +103,7 @@ class LexEvalCallback(EvalCallback):
     def _init_callback(self) -> None:
         super()._init_callback()
         if self.best_metric is None:
-            self.best_metric = "obj1" if (getattr(self.model, "n_objectives", None) or 0) >= 1 else "reward"
+            self.best_metric = "lexicographic" if (getattr(self.model, "n_objectives", None) or 0) >= 1 else "reward"
         if self.lex_best_model_save_path is not None:
             os.makedirs(self.lex_best_model_save_path, exist_ok=True)
         if self.callback_on_new_best_metric is not None:
@@ -136,7 +141,8 @@ class LexEvalCallback(EvalCallback):
             if record_path.is_file():
                 record = json.loads(record_path.read_text())
                 if record.get("metric") == self.best_metric:
-                    self.best_metric_value = float(record["value"])
+                    value = record["value"]
+                    self.best_metric_value = tuple(float(v) for v in value) if isinstance(value, list) else float(value)
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         """Called by ``evaluate_policy`` for every env at every step: sum the episodes it counts."""
@@ -160,11 +166,20 @@ class LexEvalCallback(EvalCallback):
         if self._counts_inactivity:
             self.logger.record("eval/inactive_terminations", float(np.mean([e["inactive"] for e in self.last_episodes])))
 
-    def _metric_value(self) -> float:
+    def _metric_value(self) -> float | tuple[float, ...]:
         if self.best_metric == "reward":
             return self.last_mean_reward
         key = self.best_metric
         available = sorted(set().union(*self.last_episodes) - {"inactive"}) if self.last_episodes else []
+        if key == "lexicographic":
+            n_objectives = getattr(self.model, "n_objectives", None) or 0
+            keys = [f"obj{k}" for k in range(1, n_objectives + 1)]
+            if not keys or not set(keys) <= set(available):
+                raise ValueError(
+                    f"best_metric='lexicographic' needs the objectives obj1..objK of a model with objectives "
+                    f"(n_objectives={n_objectives}) in the evaluation episodes; available: {available}"
+                )
+            return tuple(float(np.mean([episode[k] for episode in self.last_episodes])) for k in keys)
         if key not in available:
             raise ValueError(f"best_metric={key!r} is not a quantity of these evaluation episodes; available: {available}")
         return float(np.mean([episode[key] for episode in self.last_episodes]))
@@ -176,14 +191,17 @@ class LexEvalCallback(EvalCallback):
         continue_training = super()._on_step()
         if not evaluates:
             return continue_training
-        self.last_metric_value = self._metric_value()
-        if self.last_metric_value > self.best_metric_value:
+        self.last_metric_value = value = self._metric_value()
+        # tuples compare lexicographically
+        if self.best_metric_value is None or value > self.best_metric_value:
             if self.verbose >= 1:
-                print(f"New best {self.best_metric}: {self.last_metric_value:.3f}")
-            self.best_metric_value = self.last_metric_value
+                shown = ", ".join(f"{v:.3f}" for v in value) if isinstance(value, tuple) else f"{value:.3f}"
+                print(f"New best {self.best_metric}: {shown}")
+            self.best_metric_value = value
             if self.lex_best_model_save_path is not None:
                 self.model.save(os.path.join(self.lex_best_model_save_path, "best_model"))
-                record = {"metric": self.best_metric, "value": self.best_metric_value, "num_timesteps": self.num_timesteps}
+                saved_value = list(value) if isinstance(value, tuple) else value
+                record = {"metric": self.best_metric, "value": saved_value, "num_timesteps": self.num_timesteps}
                 _write_text_atomically(Path(self.lex_best_model_save_path) / BEST_MODEL_RECORD, json.dumps(record) + "\n")
             if self.callback_on_new_best_metric is not None:
                 continue_training = self.callback_on_new_best_metric.on_step() and continue_training
