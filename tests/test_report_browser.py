@@ -138,7 +138,7 @@ def report_page(tmp_path_factory) -> Path:
 
 def check_in_browser(page: Path) -> dict:
     """:return: what the checking script found, ``page`` (a copy with the script) run in the browser"""
-    checked = page.with_name(page.stem + "_checked.html")
+    checked = page.resolve().with_name(page.stem + "_checked.html")
     checked.write_text(page.read_text(encoding="utf-8").replace("<head>", "<head>" + CHECK_SCRIPT, 1), encoding="utf-8")
     result = _browser("--virtual-time-budget=10000", "--dump-dom", checked.as_uri())
     mark = '<pre id="sb3-lex-browser-check">'
