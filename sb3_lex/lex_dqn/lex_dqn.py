@@ -442,16 +442,8 @@ class LexDQN(BinnedDQN):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """
-        Epsilon-greedy action (greedy when ``deterministic``, and in the training episodes drawn by
-        ``lagrangian_greedy_episodes``): bin indices, shape ``(D,)`` per observation.
-
-        :param observation: the input observation
-        :param state: The last states (unused, no recurrent policies)
-        :param episode_start: The last masks (unused)
-        :param deterministic: Whether or not to return deterministic actions.
-        :return: the model's action and the next state
-        """
+        """:meth:`BinnedDQN.predict`, greedy also in the training episodes drawn by ``lagrangian_greedy_episodes``."""
+        # One forward pass unless the envs mix greedy and exploring episodes (several envs)
         greedy = self._greedy_envs if self._in_rollout and not deterministic else None
         if greedy is None or not greedy.any():
             return super().predict(observation, state, episode_start, deterministic)
