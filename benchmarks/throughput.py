@@ -11,12 +11,16 @@ another process held the core. The "Ant recipe" rows train with the Ant-v4
 entries of ``zoo_hyperparams/`` instead (their bins, network, n-step returns, exploration and observation
 normalisation), with the same batch size and buffer as the others; LexDQN's recipe is the return-level rule
 (``selection="lagrangian"``, ``lex_update="weighted"``), and "LexDQN per-step (Ant recipe)" the same recipe on the
-per-step rule it had before.
+per-step rule it had before. "BinnedDQN R15" is the Ant recipe as it was before the learner study of
+``RESULTS.md`` ("A learner that runs with TD3"), fixed here so that a later recipe is timed against it; ``--candidate``
+adds a row "BinnedDQN (candidate)": the recipe with the given JSON overrides (as ``ant_learning.py --hyperparams``).
 
     python benchmarks/throughput.py --steps 20000 --repeats 3
+    python benchmarks/throughput.py --steps 3000 --repeats 5 --agents "BinnedDQN R15" --candidate '{"train_freq": 3}'
 """
 
 import argparse
+import json
 import statistics
 import time
 from collections.abc import Callable
@@ -34,6 +38,19 @@ from sb3_lex.common.wrappers import MultiDiscreteToBox
 ENV_ID = "Ant-v4"
 #: LexDQN's per-step rules as the Ant recipe had them before the return-level rule replaced them
 PER_STEP_RULE = dict(selection="sequential", lex_update="joint", slack=0.01)
+#: BinnedDQN's Ant recipe R15 (the values that set the work per step), the reference of the learner study's
+#: throughput bar: a recipe that replaces it must keep at least 0.8x its steps per CPU second
+R15 = dict(
+    n_bins=7,
+    normalize={"norm_obs": True, "norm_reward": False},
+    batch_size=128,
+    train_freq=4,
+    gradient_steps=1,
+    n_steps=5,
+    target_update_interval=1000,
+    per_dimension_exploration=True,
+    policy_kwargs={"net_arch": [512, 128], "layer_norm": True},
+)
 
 
 class FlatBinProxy(gym.ActionWrapper):
@@ -84,11 +101,15 @@ def agents(args: argparse.Namespace) -> dict[str, Callable]:
         )
     # The recipe's LexDQN acts on the return-level rule; its previous per-step rule, for the ratio between the two
     made["LexDQN per-step (Ant recipe)"] = lambda: recipe_model("lex_dqn", "[5FWD,HLT,CST]", kwargs, **PER_STEP_RULE)
+    made["BinnedDQN R15"] = lambda: recipe_model("binned_dqn", None, kwargs, **R15)
+    if args.candidate is not None:
+        made["BinnedDQN (candidate)"] = lambda: recipe_model("binned_dqn", None, kwargs, **args.candidate)
     if args.agents:
         unknown = sorted(set(args.agents) - set(made))
         if unknown:
             raise SystemExit(f"unknown agents {unknown}; known: {sorted(made)}")
-        made = {name: make for name, make in made.items() if name in args.agents or name in ("SB3 DQN", "BinnedDQN")}
+        wanted = {*args.agents, "SB3 DQN", "BinnedDQN", *(["BinnedDQN (candidate)"] if args.candidate is not None else [])}
+        made = {name: make for name, make in made.items() if name in wanted}
     return made
 
 
@@ -111,6 +132,13 @@ def steps_per_second(make_model: Callable, steps: int, learning_starts: int) -> 
     return steps / (time.perf_counter() - start), steps / (time.process_time() - start_cpu)
 
 
+def candidate_json(text: str) -> dict:
+    overrides = json.loads(text)
+    if not isinstance(overrides, dict):
+        raise argparse.ArgumentTypeError(f"--candidate must be a JSON object of hyperparameters, got {text!r}")
+    return overrides
+
+
 def median_ratio(values: list[float], baseline: list[float]) -> float:
     return statistics.median(value / base for value, base in zip(values, baseline, strict=True))
 
@@ -123,6 +151,9 @@ def main() -> None:
     parser.add_argument("--learning-starts", type=int, default=1000)
     parser.add_argument(
         "--agents", nargs="+", default=None, help='only these rows (and the two baselines), e.g. "LexDQN (Ant recipe)"'
+    )
+    parser.add_argument(
+        "--candidate", type=candidate_json, default=None, help="a BinnedDQN row: the Ant recipe with these JSON overrides"
     )
     args = parser.parse_args()
     th.set_num_threads(1)
@@ -156,6 +187,10 @@ def main() -> None:
     if "LexDQN (Ant recipe)" in made and "LexDQN per-step (Ant recipe)" in made:
         rule, per_step = cpu["LexDQN (Ant recipe)"], cpu["LexDQN per-step (Ant recipe)"]
         print(f"\nLexDQN's return-level rule against its per-step rule, steps per CPU s: {median_ratio(rule, per_step):.2f}x")
+    if "BinnedDQN R15" in made:
+        for name in ("BinnedDQN (Ant recipe)", "BinnedDQN (candidate)"):
+            if name in made:
+                print(f"{name} against BinnedDQN R15, steps per CPU s: {median_ratio(cpu[name], cpu['BinnedDQN R15']):.2f}x")
 
 
 if __name__ == "__main__":
