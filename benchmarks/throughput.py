@@ -108,8 +108,9 @@ def agents(args: argparse.Namespace) -> dict[str, Callable]:
         unknown = sorted(set(args.agents) - set(made))
         if unknown:
             raise SystemExit(f"unknown agents {unknown}; known: {sorted(made)}")
-        wanted = {*args.agents, "SB3 DQN", "BinnedDQN", *(["BinnedDQN (candidate)"] if args.candidate is not None else [])}
-        made = {name: make for name, make in made.items() if name in wanted}
+        # The candidate row exists only when --candidate asks for it, so it is kept like the baselines
+        kept = (*args.agents, "SB3 DQN", "BinnedDQN", "BinnedDQN (candidate)")
+        made = {name: make for name, make in made.items() if name in kept}
     return made
 
 
