@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -327,12 +328,24 @@ class BinnedDQN(OffPolicyAlgorithm):
         values = q_values.gather(-1, index).squeeze(-1)
         return values.mean(dim=-1, keepdim=True) if self.dim_combination == "mean" else values
 
+    def _quantile_action_values(self, quantiles: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        :meth:`_action_values` of every quantile: each quantile combined over dimensions like a Q-value.
+
+        :param quantiles: shape ``(batch, ..., D, N, n_quantiles)``
+        :param actions: bin indices, as for :meth:`_action_values`
+        :return: shape ``(batch, ..., 1, n_quantiles)`` ("mean") or ``(batch, ..., D, n_quantiles)`` ("independent")
+        """
+        return self._action_values(quantiles.movedim(-1, 1), actions).movedim(1, -1)
+
     def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
         """:return: the rewards times ``reward_scale``, shaped to broadcast against :meth:`_action_values` (``(batch, 1)``)"""
         return replay_data.rewards * self.reward_scale
 
     def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
-        """:return: the loss to back-propagate (Huber)"""
+        """:return: the loss to back-propagate (Huber; with quantiles, QR-DQN's quantile Huber loss)"""
+        if self.q_net.n_quantiles is not None:
+            return quantile_huber_loss(current_q_values, target_q_values)
         return F.smooth_l1_loss(current_q_values, target_q_values)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
@@ -342,19 +355,25 @@ class BinnedDQN(OffPolicyAlgorithm):
 
         losses = []
         n_critics = self.q_net.n_critics
+        distributional = self.q_net.n_quantiles is not None
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             # For n-step replay, discount factor is gamma**n_steps (when no early termination)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
             actions = replay_data.actions.long().view(batch_size, -1)
             rewards = self._rewards(replay_data)
+            if distributional:
+                rewards = rewards.unsqueeze(-1)  # a quantile axis, last
             # (batch, 1) -> (batch, 1, ..., 1) so that it broadcasts against the values of every objective
             not_done_discounts = ((1 - replay_data.dones) * discounts).view(-1, *([1] * (rewards.dim() - 1)))
 
             with th.no_grad():
-                # Double DQN: the online network chooses the next bins, the target network values them
+                # Double DQN: the online network chooses the next bins (by their means), the target network values them
                 next_actions = self._next_bins(self.q_net(replay_data.next_observations))
-                if n_critics == 1:
+                if distributional:
+                    next_quantiles = self.q_net_target.quantile_values(replay_data.next_observations)
+                    next_q_values = self._quantile_action_values(next_quantiles, next_actions)
+                elif n_critics == 1:
                     next_q_values = self._action_values(self.q_net_target(replay_data.next_observations), next_actions)
                 else:
                     # Twin critics: one target for all, from their min (or mean) at the chosen bins
@@ -363,7 +382,9 @@ class BinnedDQN(OffPolicyAlgorithm):
                     next_q_values = next_q_values.amin(dim=1) if self.critic_target == "min" else next_q_values.mean(dim=1)
                 target_q_values = rewards + not_done_discounts * next_q_values
 
-            if n_critics == 1:
+            if distributional:
+                current_q_values = self._quantile_action_values(self.q_net.quantile_values(replay_data.observations), actions)
+            elif n_critics == 1:
                 current_q_values = self._action_values(self.q_net(replay_data.observations), actions)
             else:
                 # Every critic regresses to the shared target: critics count as more samples of the batch

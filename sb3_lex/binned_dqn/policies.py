@@ -81,6 +81,10 @@ class BinnedQNetwork(BasePolicy):
         the algorithm's ``critic_target`` says); the greedy action uses their mean
     :param dueling: Whether the output layer is BDQ's dueling head (:class:`DuelingHead`: a shared state value plus
         per-bin advantages) instead of one linear layer
+    :param n_quantiles: None (default): one value per bin. An int >= 2: a distributional head (QR-DQN's quantile
+        regression, per bin): ``n_quantiles`` quantiles of the return per bin (:meth:`quantile_values`); the
+        Q-values, which the greedy action and the Double-DQN choice use, are their means. Not combined with twin
+        critics or the dueling head
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -98,6 +102,7 @@ class BinnedQNetwork(BasePolicy):
         layer_norm: bool | str = False,
         n_critics: int = 1,
         dueling: bool = False,
+        n_quantiles: int | None = None,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
@@ -108,6 +113,14 @@ class BinnedQNetwork(BasePolicy):
             raise ValueError(f"layer_norm must be True, False or 'first', got {layer_norm!r}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
             raise ValueError(f"n_critics must be an int >= 1, got {n_critics!r}")
+        if n_quantiles is not None:
+            if isinstance(n_quantiles, bool) or not isinstance(n_quantiles, int) or n_quantiles < 2:
+                raise ValueError(f"n_quantiles must be None or an int >= 2, got {n_quantiles!r}")
+            if n_critics != 1 or dueling:
+                raise ValueError(
+                    f"n_quantiles (a distributional head) takes one critic and no dueling head, got n_critics={n_critics}, "
+                    f"dueling={dueling}"
+                )
         if net_arch is None:
             net_arch = [64, 64]
         self.net_arch = net_arch
@@ -117,9 +130,10 @@ class BinnedQNetwork(BasePolicy):
         self.layer_norm = layer_norm
         self.n_critics = n_critics
         self.dueling = dueling
+        self.n_quantiles = n_quantiles
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
-        layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)))
+        layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)) * (n_quantiles or 1))
         if dueling:
             output = layers.pop()
             layers.append(DuelingHead(output.in_features, (n_critics, *self.q_shape), bias=self.bias))
@@ -158,15 +172,28 @@ class BinnedQNetwork(BasePolicy):
             q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
         return q_values
 
+    def quantile_values(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        :param obs: Observation
+        :return: the return's quantiles per bin (a network with ``n_quantiles``), shape ``(batch, *q_shape,
+            n_quantiles)``; missing bins are not masked (the TD update reads taken and greedy bins only)
+        """
+        if self.n_quantiles is None:
+            raise ValueError("quantile_values() needs a distributional head: build the network with n_quantiles >= 2")
+        return self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape, self.n_quantiles)
+
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
         :param obs: Observation
-        :return: Q-values (the mean of the critics), shape ``(batch, *q_shape)``
+        :return: Q-values (the mean of the critics, or of the quantiles), shape ``(batch, *q_shape)``
         """
         if self.n_critics > 1:
             return self.critic_values(obs).mean(dim=1)
-        # One critic: no critic axis to add and take away again (this runs three times per gradient step)
-        q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
+        if self.n_quantiles is not None:
+            q_values = self.quantile_values(obs).mean(dim=-1)
+        else:
+            # One critic: no critic axis to add and take away again (this runs three times per gradient step)
+            q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
         if self.invalid_bins is not None:
             q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
         return q_values
@@ -195,6 +222,7 @@ class BinnedQNetwork(BasePolicy):
                 layer_norm=self.layer_norm,
                 n_critics=self.n_critics,
                 dueling=self.dueling,
+                n_quantiles=self.n_quantiles,
             )
         )
         return data
@@ -210,7 +238,8 @@ class BinnedDQNPolicy(DQNPolicy):
     :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm`` (True), only the
         first one (``"first"``), or none (False)
     :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics)
-    :param q_net_kwargs: further arguments of the Q-network, e.g. ``dueling=True`` (see :class:`BinnedQNetwork`)
+    :param q_net_kwargs: further arguments of the Q-network, e.g. ``dueling=True`` or ``n_quantiles=8`` (see
+        :class:`BinnedQNetwork`)
     """
 
     q_net: BinnedQNetwork  # type: ignore[assignment]

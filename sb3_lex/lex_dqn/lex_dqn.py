@@ -5,6 +5,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
+from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
@@ -362,10 +363,18 @@ class LexDQN(BinnedDQN):
         return replay_data.rewards.unsqueeze(-1) * self.reward_scale
 
     def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
-        # One Huber loss per objective, shape (K,)
-        losses = F.smooth_l1_loss(current_q_values, target_q_values, reduction="none").mean(dim=(0, 2))
+        # One Huber loss per objective, shape (K,); with quantiles, (batch, K, 1 or D, n_quantiles), a quantile
+        # Huber loss per objective and TD errors of the quantiles' means
+        distributional = self.q_net.n_quantiles is not None
+        if distributional:
+            per_objective = zip(current_q_values.unbind(dim=1), target_q_values.unbind(dim=1), strict=True)
+            losses = th.stack([quantile_huber_loss(current, target) for current, target in per_objective])
+            td_errors = (target_q_values - current_q_values).mean(dim=-1)
+        else:
+            losses = F.smooth_l1_loss(current_q_values, target_q_values, reduction="none").mean(dim=(0, 2))
+            td_errors = target_q_values - current_q_values
         # The TD-error slack's statistics, from the errors this step computes anyway
-        self.q_net.update_td_error_statistics(target_q_values - current_q_values)
+        self.q_net.update_td_error_statistics(td_errors)
         values = losses.detach().cpu().numpy()
         if self.lex_update == "joint":
             self._step_losses.append(values)
@@ -376,8 +385,9 @@ class LexDQN(BinnedDQN):
             if weights is None:
                 weights = th.ones(self.n_objectives, device=current_q_values.device)
             shape = (1, -1) + (1,) * (current_q_values.dim() - 2)
-            weighted = F.smooth_l1_loss((weights.view(shape) * current_q_values).sum(dim=1),
-                                        (weights.view(shape) * target_q_values).sum(dim=1))  # fmt: skip
+            weighted_loss = quantile_huber_loss if distributional else F.smooth_l1_loss
+            weighted = weighted_loss((weights.view(shape) * current_q_values).sum(dim=1),
+                                     (weights.view(shape) * target_q_values).sum(dim=1))  # fmt: skip
             self._weighted_losses.append(float(weighted.detach()))
             return losses.sum() + weighted
         not_below = np.flatnonzero(values >= self.loss_threshold)

@@ -1,0 +1,139 @@
+"""The distributional head (``policy_kwargs=dict(n_quantiles=...)``) of BinnedDQN and LexDQN."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_lex import BinnedDQN, LexDQN
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
+
+SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000)
+
+
+def quantile_huber(current: th.Tensor, target: th.Tensor) -> th.Tensor:
+    """QR-DQN's loss written out: current (batch, Q), target (batch, Q'); summed over current quantiles."""
+    taus = (th.arange(current.shape[-1]) + 0.5) / current.shape[-1]
+    delta = target[:, None, :] - current[:, :, None]  # (batch, Q, Q')
+    huber = th.where(delta.abs() <= 1, 0.5 * delta**2, delta.abs() - 0.5)
+    weight = (taus[None, :, None] - (delta < 0).float()).abs()
+    return (weight * huber).sum(dim=1).mean()
+
+
+def test_quantile_head_shapes_means_and_save_load(tmp_path):
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, policy_kwargs=dict(net_arch=[16], n_quantiles=4), **SMALL)
+    assert model.q_net.q_net[-1].out_features == 8 * 5 * 4
+    obs = th.rand(3, 27)
+    quantiles = model.q_net.quantile_values(obs)
+    assert quantiles.shape == (3, 8, 5, 4)
+    # the Q-values, which choose the bins, are the quantiles' means
+    th.testing.assert_close(model.q_net(obs), quantiles.mean(-1))
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip")
+    assert loaded.q_net.n_quantiles == loaded.q_net_target.n_quantiles == 4
+    th.testing.assert_close(loaded.q_net.quantile_values(obs), quantiles)
+    lex = LexDQN("MlpPolicy", LexChoiceEnv(), policy_kwargs=dict(net_arch=[16], n_quantiles=3), **SMALL)
+    lex_obs = th.as_tensor(np.stack([lex.observation_space.sample() for _ in range(3)]))
+    assert lex.q_net.quantile_values(lex_obs).shape == (3, 2, 2, 5, 3)  # (batch, K, D, N, Q)
+    th.testing.assert_close(lex.q_net(lex_obs), lex.q_net.quantile_values(lex_obs).mean(-1))
+    with pytest.raises(ValueError, match="needs a distributional head"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1").q_net.quantile_values(th.zeros(1, 3))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(n_quantiles=1), "n_quantiles must be None or an int >= 2, got 1"),
+        (dict(n_quantiles=True), "n_quantiles must be None or an int >= 2, got True"),
+        (dict(n_quantiles=8.0), "n_quantiles must be None or an int >= 2, got 8.0"),
+        (dict(n_quantiles=8, n_critics=2), "takes one critic and no dueling head, got n_critics=2"),
+        (dict(n_quantiles=8, dueling=True), "dueling=True"),
+    ],
+)
+def test_bad_quantile_options(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=kwargs)
+
+
+@pytest.mark.parametrize("dim_combination", ["mean", "independent"])
+def test_quantile_loss_matches_hand_computed_double_dqn_target(dim_combination):
+    kwargs = {**SMALL, "policy_kwargs": dict(net_arch=[32], n_quantiles=4)}
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, dim_combination=dim_combination, **kwargs)
+    model.learn(60)
+    data = model.replay_buffer.sample(16)
+    with th.no_grad():
+        next_bins = model.q_net(data.next_observations).argmax(-1)  # the online means choose, (batch, D)
+        index = next_bins[:, :, None, None].expand(16, 8, 1, 4)
+        next_quantiles = model.q_net_target.quantile_values(data.next_observations).gather(2, index)[:, :, 0]  # (B, D, Q)
+        taken = data.actions.long()[:, :, None, None].expand(16, 8, 1, 4)
+        current = model.q_net.quantile_values(data.observations).gather(2, taken)[:, :, 0]
+        if dim_combination == "mean":
+            next_quantiles, current = next_quantiles.mean(1, keepdim=True), current.mean(1, keepdim=True)
+        target = data.rewards[:, :, None] + 0.9 * (1 - data.dones[:, :, None]) * next_quantiles
+        # one quantile regression per row (the mean: one per transition; independent: one per dimension)
+        expected = quantile_huber(current.flatten(0, 1), target.flatten(0, 1))
+    model.replay_buffer.sample = lambda *args, **kwargs: data
+    model.train(gradient_steps=1, batch_size=16)
+    assert model.logger.name_to_value["train/loss"] == pytest.approx(expected.item(), rel=1e-5)
+
+
+@pytest.mark.parametrize("selection, lex_update", [("sequential", "joint"), ("lagrangian", "weighted")])
+def test_lex_quantile_losses_match_hand_computed_target(selection, lex_update):
+    kwargs = {**SMALL, "policy_kwargs": dict(net_arch=[32], n_quantiles=4)}
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, selection=selection, lex_update=lex_update, **kwargs)
+    model.learn(100)
+    if selection == "lagrangian":
+        model.q_net.objective_weights.copy_(th.tensor([1.5, 0.5]))
+    data = model.replay_buffer.sample(16)
+    with th.no_grad():
+        next_bins = model.q_net.select_bins(model.q_net(data.next_observations))  # (batch, D): one choice for both
+        n_dims = next_bins.shape[1]
+        index = next_bins[:, None, :, None, None].expand(16, 2, n_dims, 1, 4)
+        next_quantiles = model.q_net_target.quantile_values(data.next_observations).gather(3, index)[:, :, :, 0]
+        taken = data.actions.long()[:, None, :, None, None].expand(16, 2, n_dims, 1, 4)
+        current = model.q_net.quantile_values(data.observations).gather(3, taken)[:, :, :, 0].mean(2)  # (B, K, Q)
+        target = data.rewards[:, :, None] + 0.9 * (1 - data.dones[:, :, None]) * next_quantiles.mean(2)
+        expected = [quantile_huber(current[:, k], target[:, k]).item() for k in range(2)]
+        weights = th.tensor([1.5, 0.5])[None, :, None]
+        weighted = quantile_huber((weights * current).sum(1), (weights * target).sum(1)).item()
+    model.replay_buffer.sample = lambda *args, **kwargs: data
+    model.train(gradient_steps=1, batch_size=16)
+    np.testing.assert_allclose(model.objective_losses[0], expected, rtol=1e-5)
+    total = sum(expected) + (weighted if lex_update == "weighted" else 0.0)
+    assert model.logger.name_to_value["train/loss"] == pytest.approx(total, rel=1e-5)
+
+
+def test_learns_identity_multi_discrete_with_quantiles(one_thread):
+    """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
+    model = BinnedDQN(
+        "MlpPolicy",
+        IdentityEnvMultiDiscrete(dim=4, ep_length=100),
+        learning_rate=1e-3,
+        learning_starts=500,
+        batch_size=64,
+        train_freq=1,
+        target_update_interval=250,
+        exploration_fraction=0.3,
+        policy_kwargs=dict(net_arch=[64], n_quantiles=8),
+        seed=0,
+    )
+    untrained, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=5)
+    model.learn(6000)
+    mean_return, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=10)
+    assert untrained < 40
+    assert mean_return > 90
+
+
+def test_lex_learns_lexicographic_optimum_with_quantiles(one_thread):
+    """As tests/test_lex_dqn.py's optimum test, on the quantiles' means: a scalar agent never picks bin 1."""
+    hyperparams = {**LEX_CHOICE_HYPERPARAMS}
+    hyperparams["policy_kwargs"] = {**hyperparams.get("policy_kwargs", {}), "n_quantiles": 8}
+    shares = []
+    for seed in range(3):
+        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **hyperparams)
+        if seed == 0:
+            assert evaluate_lex_choice(model)[0] < 0.5
+        model.learn(5000)
+        shares.append(evaluate_lex_choice(model)[0])
+    assert sum(share > 0.95 for share in shares) >= 2, shares
