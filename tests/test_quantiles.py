@@ -1,8 +1,10 @@
 """The distributional head (``policy_kwargs=dict(n_quantiles=...)``) of BinnedDQN and LexDQN."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
 from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -137,3 +139,60 @@ def test_lex_learns_lexicographic_optimum_with_quantiles(one_thread):
         model.learn(5000)
         shares.append(evaluate_lex_choice(model)[0])
     assert sum(share > 0.95 for share in shares) >= 2, shares
+
+
+def test_cvar_quantiles_value_bins_by_their_lowest_quantiles(tmp_path):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=2, policy_kwargs=dict(net_arch=[4], n_quantiles=4, cvar_quantiles=2))
+    head = model.q_net.q_net[-1]
+    with th.no_grad():
+        head.weight.zero_()
+        # bin 0: a sure 0; bin 1: mean 1.25 with a bad tail, given out of order (quantile regression may)
+        head.bias.copy_(th.tensor([0.0, 0.0, 0.0, 0.0, 5.0, -10.0, 5.0, 5.0]))
+    obs = th.zeros(1, 3)
+    th.testing.assert_close(model.q_net(obs), th.tensor([[[0.0, -2.5]]]))  # the mean of the lowest two
+    assert model.q_net.select_bins(model.q_net(obs)).item() == 0
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip")
+    assert loaded.q_net.cvar_quantiles == 2 and loaded.q_net.select_bins(loaded.q_net(obs)).item() == 0
+    # without it, the mean chooses the risky bin
+    model.q_net.cvar_quantiles = None
+    th.testing.assert_close(model.q_net(obs), th.tensor([[[0.0, 1.25]]]))
+
+
+@pytest.mark.parametrize(
+    "kwargs", [dict(cvar_quantiles=2), dict(n_quantiles=4, cvar_quantiles=5), dict(n_quantiles=4, cvar_quantiles=0)]
+)
+def test_bad_cvar_quantiles(kwargs):
+    with pytest.raises(ValueError, match="cvar_quantiles must be None or an int in \\[1, n_quantiles\\]"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=kwargs)
+
+
+class RiskyChoiceEnv(gym.Env):
+    """One-step episodes: action 0 pays 1 for sure, action 1 pays 4 or -1 with equal chances (mean 1.5)."""
+
+    observation_space = spaces.Box(0.0, 1.0, (1,), np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.ones(1, np.float32), {}
+
+    def step(self, action):
+        reward = 1.0 if action == 0 else float(self.np_random.choice([4.0, -1.0]))
+        return np.ones(1, np.float32), reward, True, False, {}
+
+
+@pytest.mark.parametrize("cvar_quantiles, safe_share", [(None, 0.0), (4, 1.0)])
+def test_cvar_agent_learns_the_safe_action(one_thread, cvar_quantiles, safe_share):
+    """The mean prefers the risky action; the CVaR of its lower half (-1) is below the safe action's 1."""
+    policy_kwargs = dict(net_arch=[16], n_quantiles=8, cvar_quantiles=cvar_quantiles)
+    model = BinnedDQN(
+        "MlpPolicy", RiskyChoiceEnv(), learning_rate=3e-3, learning_starts=200, batch_size=64, train_freq=1, gamma=0.0,
+        target_update_interval=100, exploration_fraction=0.5, policy_kwargs=policy_kwargs, seed=0,
+    )  # fmt: skip
+    model.learn(1200)
+    action, _ = model.predict(np.ones((1, 1), np.float32), deterministic=True)
+    assert (action == 0).mean() == safe_share
+    values = model.q_net(th.ones(1, 1))[0, 0].detach()
+    # the sure 1, and the risky action's mean (1.5) or the mean of its lower half (-1; Huber's quantiles sit higher)
+    np.testing.assert_allclose(values, [1.0, 1.5] if cvar_quantiles is None else [1.0, -0.6], atol=0.15)

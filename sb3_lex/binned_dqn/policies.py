@@ -85,6 +85,10 @@ class BinnedQNetwork(BasePolicy):
         regression, per bin): ``n_quantiles`` quantiles of the return per bin (:meth:`quantile_values`); the
         Q-values, which the greedy action and the Double-DQN choice use, are their means. Not combined with twin
         critics or the dueling head
+    :param cvar_quantiles: with ``n_quantiles``: how many of a bin's lowest quantiles its Q-value averages (None,
+        the default: all of them, the mean). Fewer make the choice risk-averse: each bin is valued by the CVaR of its
+        return at level ``cvar_quantiles / n_quantiles``, so bins whose returns have a bad tail (e.g. an early end)
+        lose to safer ones of the same mean. The TD targets stay the quantiles of the bins so chosen
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -103,6 +107,7 @@ class BinnedQNetwork(BasePolicy):
         n_critics: int = 1,
         dueling: bool = False,
         n_quantiles: int | None = None,
+        cvar_quantiles: int | None = None,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
@@ -121,6 +126,16 @@ class BinnedQNetwork(BasePolicy):
                     f"n_quantiles (a distributional head) takes one critic and no dueling head, got n_critics={n_critics}, "
                     f"dueling={dueling}"
                 )
+        if cvar_quantiles is not None and not (
+            n_quantiles is not None
+            and isinstance(cvar_quantiles, int)
+            and not isinstance(cvar_quantiles, bool)
+            and 1 <= cvar_quantiles <= n_quantiles
+        ):
+            raise ValueError(
+                f"cvar_quantiles must be None or an int in [1, n_quantiles] with n_quantiles set, got "
+                f"cvar_quantiles={cvar_quantiles!r}, n_quantiles={n_quantiles!r}"
+            )
         if net_arch is None:
             net_arch = [64, 64]
         self.net_arch = net_arch
@@ -131,6 +146,7 @@ class BinnedQNetwork(BasePolicy):
         self.n_critics = n_critics
         self.dueling = dueling
         self.n_quantiles = n_quantiles
+        self.cvar_quantiles = cvar_quantiles
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
         layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)) * (n_quantiles or 1))
@@ -185,12 +201,17 @@ class BinnedQNetwork(BasePolicy):
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
         :param obs: Observation
-        :return: Q-values (the mean of the critics, or of the quantiles), shape ``(batch, *q_shape)``
+        :return: Q-values (the mean of the critics, or of the quantiles: of the lowest ``cvar_quantiles``), shape
+            ``(batch, *q_shape)``
         """
         if self.n_critics > 1:
             return self.critic_values(obs).mean(dim=1)
         if self.n_quantiles is not None:
-            q_values = self.quantile_values(obs).mean(dim=-1)
+            quantiles = self.quantile_values(obs)
+            if self.cvar_quantiles is not None and self.cvar_quantiles < self.n_quantiles:
+                # Quantile regression does not keep its outputs in order: sort before taking the lowest
+                quantiles = quantiles.sort(dim=-1).values[..., : self.cvar_quantiles]
+            q_values = quantiles.mean(dim=-1)
         else:
             # One critic: no critic axis to add and take away again (this runs three times per gradient step)
             q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
@@ -223,6 +244,7 @@ class BinnedQNetwork(BasePolicy):
                 n_critics=self.n_critics,
                 dueling=self.dueling,
                 n_quantiles=self.n_quantiles,
+                cvar_quantiles=self.cvar_quantiles,
             )
         )
         return data
