@@ -394,8 +394,8 @@ def test_learns_pendulum(one_thread):
     assert mean_return > -400
 
 
-@pytest.mark.parametrize("dueling", [False, True])
-def test_learns_identity_multi_discrete(one_thread, dueling):
+@pytest.mark.parametrize("head", [{}, dict(dueling=True), dict(n_quantiles=8)])
+def test_learns_identity_multi_discrete(one_thread, head):
     """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
     env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)
     model = BinnedDQN(
@@ -407,7 +407,7 @@ def test_learns_identity_multi_discrete(one_thread, dueling):
         train_freq=1,
         target_update_interval=250,
         exploration_fraction=0.3,
-        policy_kwargs=dict(net_arch=[64], dueling=dueling),
+        policy_kwargs=dict(net_arch=[64], **head),
         seed=0,
     )
     untrained, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=5)

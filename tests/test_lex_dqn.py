@@ -225,14 +225,17 @@ def test_n_envs_and_optimize_memory_usage():
     assert model.replay_buffer.sample(8).rewards.shape == (8, 2)
 
 
-def test_learns_lexicographic_optimum(one_thread):
+@pytest.mark.parametrize("head", [{}, dict(n_quantiles=8)])
+def test_learns_lexicographic_optimum(one_thread, head):
     """
     The optimum of the sum and of objective 2 alone is bin 2; the lexicographic optimum is bin 1 (context 0),
-    which a random or untrained agent picks 1/5 of the time and a scalar agent never.
+    which a random or untrained agent picks 1/5 of the time and a scalar agent never. With the distributional
+    head (``n_quantiles``) the rule reads the quantiles' means.
     """
+    policy_kwargs = {**LEX_CHOICE_HYPERPARAMS["policy_kwargs"], **head}
     shares = []
     for seed in range(4):
-        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS)
+        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **{**LEX_CHOICE_HYPERPARAMS, "policy_kwargs": policy_kwargs})
         if seed == 0:
             assert evaluate_lex_choice(model)[0] < 0.5
         model.learn(5000)

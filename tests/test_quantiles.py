@@ -1,15 +1,14 @@
-"""The distributional head (``policy_kwargs=dict(n_quantiles=...)``) of BinnedDQN and LexDQN."""
+"""The distributional head (``policy_kwargs=dict(n_quantiles=...)``) of BinnedDQN and LexDQN; its learning tests
+are parametrized into tests/test_binned_dqn.py and tests/test_lex_dqn.py."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
-from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_lex import BinnedDQN, LexDQN
-from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.common.envs import LexChoiceEnv
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000)
 
@@ -104,41 +103,6 @@ def test_lex_quantile_losses_match_hand_computed_target(selection, lex_update):
     np.testing.assert_allclose(model.objective_losses[0], expected, rtol=1e-5)
     total = sum(expected) + (weighted if lex_update == "weighted" else 0.0)
     assert model.logger.name_to_value["train/loss"] == pytest.approx(total, rel=1e-5)
-
-
-def test_learns_identity_multi_discrete_with_quantiles(one_thread):
-    """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
-    model = BinnedDQN(
-        "MlpPolicy",
-        IdentityEnvMultiDiscrete(dim=4, ep_length=100),
-        learning_rate=1e-3,
-        learning_starts=500,
-        batch_size=64,
-        train_freq=1,
-        target_update_interval=250,
-        exploration_fraction=0.3,
-        policy_kwargs=dict(net_arch=[64], n_quantiles=8),
-        seed=0,
-    )
-    untrained, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=5)
-    model.learn(6000)
-    mean_return, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=10)
-    assert untrained < 40
-    assert mean_return > 90
-
-
-def test_lex_learns_lexicographic_optimum_with_quantiles(one_thread):
-    """As tests/test_lex_dqn.py's optimum test, on the quantiles' means: a scalar agent never picks bin 1."""
-    hyperparams = {**LEX_CHOICE_HYPERPARAMS}
-    hyperparams["policy_kwargs"] = {**hyperparams.get("policy_kwargs", {}), "n_quantiles": 8}
-    shares = []
-    for seed in range(3):
-        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **hyperparams)
-        if seed == 0:
-            assert evaluate_lex_choice(model)[0] < 0.5
-        model.learn(5000)
-        shares.append(evaluate_lex_choice(model)[0])
-    assert sum(share > 0.95 for share in shares) >= 2, shares
 
 
 def test_cvar_quantiles_value_bins_by_their_lowest_quantiles(tmp_path):
