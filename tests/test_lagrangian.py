@@ -120,6 +120,22 @@ def test_the_weighted_update_adds_the_loss_of_the_acted_on_values(selection, wei
     acted_on = th.nn.functional.smooth_l1_loss((w * current).sum(dim=1), (w * target).sum(dim=1))
     assert model._loss(current, target).item() == pytest.approx((per_objective + acted_on).item(), rel=1e-5)
     assert model._weighted_losses == [pytest.approx(acted_on.item(), rel=1e-5)] and len(model._step_losses) == 1
+    # objective_loss_weight scales the per-objective terms only
+    model.objective_loss_weight = 0.1
+    assert model._loss(current, target).item() == pytest.approx((0.1 * per_objective + acted_on).item(), rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(lex_update="weighted", objective_loss_weight=0.0), "must be a finite number > 0, got 0.0"),
+        (dict(lex_update="weighted", objective_loss_weight=True), "must be a finite number > 0, got True"),
+        (dict(lex_update="joint", objective_loss_weight=0.5), "it needs lex_update='weighted', got 'joint'"),
+    ],
+)
+def test_objective_loss_weight_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LexDQN("MlpPolicy", LexChoiceEnv(), **kwargs, **SMALL)
 
 
 def test_state_logs_and_save_load(tmp_path):

@@ -65,6 +65,10 @@ class LexDQN(BinnedDQN):
         ``"lagrangian"`` weights, 1 for the other rules). Per objective, a Huber loss's gradient is small where
         that objective's TD errors are (a low-reward objective beside a large one); the weighted term gives the
         acted-on values the gradient of a scalar DQN on the weighted reward
+    :param objective_loss_weight: ``"weighted"``: the factor (> 0) on the K per-objective losses beside the
+        weighted one (1, the default: all terms count alike). Below 1 the update is mostly the scalar DQN's on the
+        weighted reward, and the per-objective losses keep each head's share of the value identified, which the
+        weights need when the multipliers move
     :param loss_threshold: the threshold of the ``"threshold"`` rule
     :param slack: relative tolerance of each objective's preferred bins, a fraction of ``|m|``: objective k keeps
         the bins with ``Q_k >= m - slack * |m| - absolute_slack - td_error_slack * rms_k``, ``m`` the best value
@@ -137,6 +141,7 @@ class LexDQN(BinnedDQN):
         env: GymEnv | str,
         n_objectives: int | None = None,
         lex_update: str = "joint",
+        objective_loss_weight: float = 1.0,
         loss_threshold: float = 0.5,
         slack: SlackSpec = DEFAULT_SLACK,
         selection: str = "sequential",
@@ -164,6 +169,15 @@ class LexDQN(BinnedDQN):
             raise ValueError(
                 f"bootstrap='per_objective' needs selection='sequential' (each objective's candidates are what the "
                 f"earlier ones prefer), got selection={selection!r}"
+            )
+        if isinstance(objective_loss_weight, bool) or not (
+            isinstance(objective_loss_weight, int | float) and 0.0 < objective_loss_weight < math.inf
+        ):
+            raise ValueError(f"objective_loss_weight must be a finite number > 0, got {objective_loss_weight!r}")
+        if objective_loss_weight != 1.0 and lex_update != "weighted":
+            raise ValueError(
+                f"objective_loss_weight={objective_loss_weight!r} weighs the per-objective losses beside the weighted one: "
+                f"it needs lex_update='weighted', got {lex_update!r}"
             )
         if not (math.isfinite(loss_threshold) and loss_threshold >= 0):
             raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
@@ -195,6 +209,7 @@ class LexDQN(BinnedDQN):
         super().__init__(policy, env, _init_setup_model=False, **kwargs)
         self.n_objectives = n_objectives
         self.lex_update = lex_update
+        self.objective_loss_weight = objective_loss_weight
         self.loss_threshold = loss_threshold
         self.slack = slack
         self.selection = selection
@@ -389,7 +404,7 @@ class LexDQN(BinnedDQN):
             weighted = weighted_loss((weights.view(shape) * current_q_values).sum(dim=1),
                                      (weights.view(shape) * target_q_values).sum(dim=1))  # fmt: skip
             self._weighted_losses.append(float(weighted.detach()))
-            return losses.sum() + weighted
+            return self.objective_loss_weight * losses.sum() + weighted
         not_below = np.flatnonzero(values >= self.loss_threshold)
         chosen = int(not_below[0]) if len(not_below) else self.n_objectives - 1
         masked = np.full_like(values, np.nan)
