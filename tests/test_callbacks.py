@@ -269,3 +269,16 @@ def test_run_record_and_hparams(tmp_path, one_thread):
     values = dict(zip(hparams["tag"], hparams["value"], strict=True))
     assert values["label"] == record["label"] and values["lex_update"] == "threshold"
     assert values["policy_kwargs.net_arch"] == "[16, 16]" and values["learning_starts"] == 1000
+
+
+def test_the_last_episodes_reach_the_event_file_when_training_ends(tmp_path, one_thread, monkeypatch):
+    # The writer's thread writes queued events when it gets to them; learn() must not return before they are written
+    from torch.utils.tensorboard import SummaryWriter
+
+    flushed = []
+    flush = SummaryWriter.flush
+    monkeypatch.setattr(SummaryWriter, "flush", lambda writer: (flushed.append(writer), flush(writer)))
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=3, learning_starts=50, seed=0, tensorboard_log=str(tmp_path))
+    callback = RewardComponentsCallback()
+    model.learn(400, callback=callback)  # two episodes: no logger.dump (log_interval 4) flushes the writer
+    assert flushed == [callback._writer]

@@ -219,6 +219,12 @@ class RewardComponentsCallback(BaseCallback):
             self._write(f"rollout/ep_{name}_mean", mean)
             self.logger.record(f"rollout/ep_{name}_mean", mean, exclude="tensorboard")
 
+    def _on_training_end(self) -> None:
+        # The writer's thread writes queued events when it gets to them: flush so that the last episodes' values are
+        # in the event file when learn() returns (a reader right after it missed the last episode under load)
+        if self._writer is not None:
+            self._writer.flush()
+
     def _on_step(self) -> bool:
         vec_normalize = self.model.get_vec_normalize_env()
         rewards = vec_normalize.get_original_reward() if vec_normalize is not None else self.locals["rewards"]
