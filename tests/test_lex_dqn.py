@@ -8,7 +8,7 @@ from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
 from tbparse import SummaryReader
 
 from sb3_lex import LexDQN, MultiObjectiveReward
-from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.common.envs import LexChoiceEnv
 from sb3_lex.common.selection import lexicographic_argmax
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
@@ -225,21 +225,13 @@ def test_n_envs_and_optimize_memory_usage():
     assert model.replay_buffer.sample(8).rewards.shape == (8, 2)
 
 
-@pytest.mark.parametrize("head", [{}, dict(n_quantiles=8)])
-def test_learns_lexicographic_optimum(one_thread, head):
+def test_learns_lexicographic_optimum(lex_choice_shares):
     """
     The optimum of the sum and of objective 2 alone is bin 2; the lexicographic optimum is bin 1 (context 0),
-    which a random or untrained agent picks 1/5 of the time and a scalar agent never. With the distributional
-    head (``n_quantiles``) the rule reads the quantiles' means.
+    which a random or untrained agent picks 1/5 of the time and a scalar agent never.
     """
-    policy_kwargs = {**LEX_CHOICE_HYPERPARAMS["policy_kwargs"], **head}
-    shares = []
-    for seed in range(4):
-        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **{**LEX_CHOICE_HYPERPARAMS, "policy_kwargs": policy_kwargs})
-        if seed == 0:
-            assert evaluate_lex_choice(model)[0] < 0.5
-        model.learn(5000)
-        shares.append(evaluate_lex_choice(model)[0])
+    untrained, shares = lex_choice_shares({})
+    assert untrained < 0.5
     assert sum(share > 0.95 for share in shares) >= 3, shares
 
 

@@ -1,5 +1,5 @@
-"""The distributional head (``policy_kwargs=dict(n_quantiles=...)``) of BinnedDQN and LexDQN; its learning tests
-are parametrized into tests/test_binned_dqn.py and tests/test_lex_dqn.py."""
+"""The distributional head (``policy_kwargs=dict(n_quantiles=...)``) of BinnedDQN and LexDQN; BinnedDQN's identity
+learning test is a parameter of tests/test_binned_dqn.py's."""
 
 import gymnasium as gym
 import numpy as np
@@ -160,3 +160,10 @@ def test_cvar_agent_learns_the_safe_action(one_thread, cvar_quantiles, safe_shar
     values = model.q_net(th.ones(1, 1))[0, 0].detach()
     # the sure 1, and the risky action's mean (1.5) or the mean of its lower half (-1; Huber's quantiles sit higher)
     np.testing.assert_allclose(values, [1.0, 1.5] if cvar_quantiles is None else [1.0, -0.6], atol=0.15)
+
+
+def test_lex_learns_lexicographic_optimum_with_quantiles(lex_choice_shares):
+    """tests/test_lex_dqn.py's optimum test with the distributional head: the rule reads the quantiles' means."""
+    untrained, shares = lex_choice_shares(dict(n_quantiles=8))
+    assert untrained < 0.5
+    assert sum(share > 0.95 for share in shares) >= 3, shares
