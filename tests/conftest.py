@@ -25,7 +25,7 @@ def one_thread():
 @pytest.fixture
 def lex_choice_shares(one_thread) -> Callable[[dict[str, Any]], tuple[float, list[float]]]:
     """
-    Train LexDQN on LexChoiceEnv (LEX_CHOICE_HYPERPARAMS, 5000 steps) for seeds 0-3 with the given extra
+    Train LexDQN on LexChoiceEnv (LEX_CHOICE_HYPERPARAMS, 3000 steps) for seeds 0-3 with the given extra
     ``policy_kwargs``: the untrained seed 0's share of optimal choices, and each trained seed's share. Shared by the
     learning tests of tests/test_lex_dqn.py and tests/test_quantiles.py, which xdist runs on different workers.
     """
@@ -36,7 +36,7 @@ def lex_choice_shares(one_thread) -> Callable[[dict[str, Any]], tuple[float, lis
             model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **hyperparams)
             if seed == 0:
                 untrained = evaluate_lex_choice(model)[0]
-            model.learn(5000)
+            model.learn(3000)  # 2000 steps already reached > 0.95 on seeds 0-5 with either head
             trained.append(evaluate_lex_choice(model)[0])
         return untrained, trained
 
