@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnv, IdentityEnvMultiDiscrete
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -335,6 +336,18 @@ def test_save_load_round_trip(tmp_path):
     # training resumes
     loaded.learn(52, reset_num_timesteps=False)
     assert loaded.num_timesteps == 152 and loaded.replay_buffer.size() == 152
+
+
+def test_n_step_model_loads_without_the_ignored_n_steps_warning(tmp_path, recwarn):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_steps=5, **SMALL)
+    assert model.replay_buffer_class is NStepReplayBuffer and model.replay_buffer.n_steps == 5
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip")
+    assert loaded.replay_buffer.n_steps == 5
+    assert not [w for w in recwarn if "is ignored" in str(w.message)]
+    # a buffer class the user chose still gets SB3's warning: n_steps does not configure it
+    with pytest.warns(UserWarning, match="`n_steps=5` is ignored"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", n_steps=5, replay_buffer_class=ReplayBuffer, **SMALL)
 
 
 def _rollout(seed):

@@ -7,7 +7,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from sb3_contrib.common.utils import quantile_huber_loss
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
@@ -240,7 +240,12 @@ class BinnedDQN(OffPolicyAlgorithm):
             self._setup_model()
 
     def _setup_model(self) -> None:
-        super()._setup_model()
+        with warnings.catch_warnings():
+            if self._configured_n_step_buffer():
+                # A loaded model brings back the NStepReplayBuffer that n_steps chose, with its n_steps: SB3's warning
+                # that n_steps is ignored with a replay_buffer_class does not apply
+                warnings.filterwarnings("ignore", message="`n_steps=")
+            super()._setup_model()
         self._create_aliases()
         # Copy running stats, see SB3 GH issue #996
         self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_"])
@@ -255,6 +260,13 @@ class BinnedDQN(OffPolicyAlgorithm):
                 "therefore the target network will be updated after each call to env.step() "
                 f"which corresponds to {self.n_envs} steps."
             )
+
+    def _configured_n_step_buffer(self) -> bool:
+        return (
+            self.replay_buffer_class is not None
+            and issubclass(self.replay_buffer_class, NStepReplayBuffer)
+            and (self.replay_buffer_kwargs or {}).get("n_steps") == self.n_steps
+        )
 
     def _create_aliases(self) -> None:
         self.q_net = self.policy.q_net
