@@ -67,11 +67,87 @@ def test_env_errors():
         (dict(exploration_initial_eps=-0.1), "exploration_initial_eps"),
         (dict(n_steps=0), "n_steps"),
         (dict(n_steps=2.0), "n_steps"),
+        (dict(reset_interval=-1), "reset_interval"),
+        (dict(reset_interval=True), "reset_interval"),
+        (dict(reset_interval=1e5), "reset_interval"),
+        (dict(reset_layers=0), "reset_layers"),
+        (dict(reset_layers=1.0), "reset_layers"),
     ],
 )
 def test_bad_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
         BinnedDQN("MlpPolicy", "Pendulum-v1", **kwargs)
+
+
+@pytest.mark.parametrize("reset_layers", [1, 2, None])
+def test_reset_reinitialises_the_last_layers_for_both_networks_and_forgets_their_moments(reset_layers):
+    model = BinnedDQN(
+        "MlpPolicy", "Pendulum-v1", n_bins=5, reset_layers=reset_layers, seed=0,
+        **{**SMALL, "policy_kwargs": dict(net_arch=[32, 16], layer_norm=True)},
+    )  # fmt: skip
+    model.learn(300)
+    layers = list(model.q_net.q_net)  # Linear, LayerNorm, ReLU, Linear, LayerNorm, ReLU, Linear
+    kept = {None: 0, 1: 6, 2: 3}[reset_layers]
+    before = {name: value.clone() for name, value in model.q_net.q_net.state_dict().items()}
+    target_before = {name: value.clone() for name, value in model.q_net_target.q_net.state_dict().items()}
+    kept_params = [p for layer in layers[:kept] for p in layer.parameters()]
+    reset_params = [p for layer in layers[kept:] for p in layer.parameters()]
+    assert all(p in model.policy.optimizer.state for p in kept_params + reset_params)
+
+    model.reset_q_net()
+    after, target_after = model.q_net.q_net.state_dict(), model.q_net_target.q_net.state_dict()
+    for name, value in after.items():
+        index = int(name.split(".")[0])
+        if index < kept:  # untouched, in the target network too
+            assert th.equal(value, before[name]) and th.equal(target_after[name], target_before[name]), name
+        else:
+            assert th.equal(target_after[name], value), name  # the target takes the new layer at once
+            if isinstance(layers[index], th.nn.Linear):
+                assert not th.equal(value, before[name]), name
+            else:  # a LayerNorm is back at its initial affine (1, 0)
+                assert th.equal(value, th.full_like(value, 1.0 if name.endswith("weight") else 0.0)), name
+    assert all(p in model.policy.optimizer.state for p in kept_params)
+    assert not any(p in model.policy.optimizer.state for p in reset_params)
+    assert model._n_resets == 1
+    # a re-initialised layer follows PyTorch's initialisation: its weights lie within +-1/sqrt(fan_in)
+    output = layers[-1]
+    assert output.weight.abs().max() <= 1 / np.sqrt(output.in_features)
+
+
+def test_reset_layers_beyond_the_network_is_an_error():
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", reset_layers=3, **SMALL)  # net_arch [32]: two linear layers
+    with pytest.raises(ValueError, match="reset_layers=3 but the Q-network has 2 linear layers"):
+        model.reset_q_net()
+
+
+def test_resets_follow_the_timesteps_across_save_and_load(tmp_path):
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=5, reset_interval=100, **SMALL)
+    model.learn(150)
+    assert model._n_resets == 1
+    model.save(tmp_path / "model.zip")
+    loaded = BinnedDQN.load(tmp_path / "model.zip", env=model.get_env())
+    assert (loaded.reset_interval, loaded._n_resets) == (100, 1)
+    loaded.learn(160, reset_num_timesteps=False)  # to 310 steps: resets at 200 and 300
+    assert loaded._n_resets == 3
+    assert BinnedDQN("MlpPolicy", "Pendulum-v1", **SMALL).learn(300)._n_resets == 0  # the default: none
+
+
+def test_relearns_from_the_kept_buffer_after_a_whole_network_reset(one_thread):
+    """The identity task of test_learns_identity_multi_discrete, reset as a whole at 4000 steps"""
+    env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)
+    model = BinnedDQN(
+        "MlpPolicy", env, learning_rate=1e-3, learning_starts=500, batch_size=64, train_freq=1,
+        target_update_interval=250, exploration_fraction=0.3, policy_kwargs=dict(net_arch=[64]), seed=0,
+        reset_interval=4000,
+    )  # fmt: skip
+    model.learn(4000)
+    assert model._n_resets == 1
+    just_reset, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=5)
+    model.learn(2000, reset_num_timesteps=False)
+    relearned, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=10)
+    assert model._n_resets == 1 and model.replay_buffer.size() == 6000
+    assert just_reset < 40  # a new network's greedy play
+    assert relearned > 90
 
 
 def test_bias_free_layers():

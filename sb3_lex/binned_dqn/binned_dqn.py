@@ -13,9 +13,18 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.utils import LinearSchedule, get_parameters_by_name, polyak_update
 from stable_baselines3.common.vec_env import VecEnv
+from torch import nn
 from torch.nn import functional as F
 
-from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, BinnedQNetwork, CnnPolicy, MlpPolicy, MultiInputPolicy, action_bins
+from sb3_lex.binned_dqn.policies import (
+    BinnedDQNPolicy,
+    BinnedQNetwork,
+    CnnPolicy,
+    DuelingHead,
+    MlpPolicy,
+    MultiInputPolicy,
+    action_bins,
+)
 from sb3_lex.common.wrappers import MultiDiscreteToBox
 
 SelfBinnedDQN = TypeVar("SelfBinnedDQN", bound="BinnedDQN")
@@ -109,6 +118,11 @@ class BinnedDQN(OffPolicyAlgorithm):
         slack) are in scaled units; the env, its logs and the returns reported stay unscaled. 1 (default): none.
         The scale sets which TD errors fall in the Huber loss's linear part: on Ant, 0.1 and 3 both learned worse
         than 1 (benchmarks/RESULTS.md)
+    :param reset_interval: re-initialise (part of) the Q-network every ``reset_interval`` env steps, keeping the
+        replay buffer (periodic resets: Nikishin et al., ICML 2022; D'Oro et al., ICLR 2023); 0 (default): never
+    :param reset_layers: how many of the Q-network's linear layers a reset re-initialises, counted from the output
+        (1: the output layer; the LayerNorms between them too), or None (default): the whole network. The target
+        network takes the new layers at once, and the optimizer forgets their moments
     :param max_grad_norm: The maximum value for the gradient clipping
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -159,6 +173,8 @@ class BinnedDQN(OffPolicyAlgorithm):
         critic_target: str = "min",
         dim_combination: str = "mean",
         reward_scale: float = 1.0,
+        reset_interval: int = 0,
+        reset_layers: int | None = None,
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -187,6 +203,13 @@ class BinnedDQN(OffPolicyAlgorithm):
             raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
         if isinstance(bin_noise_std, bool) or not (isinstance(bin_noise_std, int | float) and 0 <= bin_noise_std < math.inf):
             raise ValueError(f"bin_noise_std must be a finite number >= 0 (a std in bins), got {bin_noise_std!r}")
+
+        if isinstance(reset_interval, bool) or not isinstance(reset_interval, int | np.integer) or reset_interval < 0:
+            raise ValueError(f"reset_interval must be an int >= 0 (env steps; 0: no resets), got {reset_interval!r}")
+        if reset_layers is not None and (
+            isinstance(reset_layers, bool) or not isinstance(reset_layers, int | np.integer) or reset_layers < 1
+        ):
+            raise ValueError(f"reset_layers must be None (the whole network) or an int >= 1, got {reset_layers!r}")
 
         super().__init__(
             policy,
@@ -227,7 +250,10 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.critic_target = critic_target
         self.dim_combination = dim_combination
         self.reward_scale = reward_scale
+        self.reset_interval = int(reset_interval)
+        self.reset_layers = reset_layers
         self.max_grad_norm = max_grad_norm
+        self._n_resets = 0  # resets done so far: the schedule is num_timesteps-based, so it survives save/load
         # For updating the target network with multiple envs
         self._n_calls = 0
         # Episodes finished so far, counted at the step that ends them (``_episode_num`` lags by one step)
@@ -307,6 +333,8 @@ class BinnedDQN(OffPolicyAlgorithm):
         # Each call to step() corresponds to n_envs transitions
         elif self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
             self._update_target()
+        if self.reset_interval and self.num_timesteps >= (self._n_resets + 1) * self.reset_interval:
+            self.reset_q_net()
 
         if self.exploration_schedule_type == "episodic":
             decays = max(0, self._finished_episodes - self.exploration_warmup_episodes)
@@ -315,6 +343,32 @@ class BinnedDQN(OffPolicyAlgorithm):
         else:
             self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
+
+    def reset_q_net(self) -> None:
+        """
+        Re-initialise the Q-network's last ``reset_layers`` linear layers (with the LayerNorms between them; all of it
+        when ``reset_layers`` is None) as a new network would be, copy them into the target network, and drop their
+        optimizer moments. The replay buffer and the other layers are kept.
+        """
+        online, target = list(self.q_net.q_net), list(self.q_net_target.q_net)
+        linear_at = [i for i, module in enumerate(online) if isinstance(module, nn.Linear | DuelingHead)]
+        if self.reset_layers is not None and self.reset_layers > len(linear_at):
+            raise ValueError(f"reset_layers={self.reset_layers} but the Q-network has {len(linear_at)} linear layers")
+        if self.reset_layers is None:  # the features extractor too (a CNN's)
+            online, target = [self.q_net.features_extractor, *online], [self.q_net_target.features_extractor, *target]
+            first = 0
+        else:
+            first = linear_at[-self.reset_layers]
+        optimizer_state = self.policy.optimizer.state
+        for module, target_module in zip(online[first:], target[first:], strict=True):
+            for layer in module.modules():
+                if hasattr(layer, "reset_parameters"):
+                    layer.reset_parameters()
+            target_module.load_state_dict(module.state_dict())
+            for parameter in module.parameters():
+                optimizer_state.pop(parameter, None)
+        self._n_resets += 1
+        self.logger.record("train/n_resets", self._n_resets)
 
     def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
         """
