@@ -184,6 +184,10 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(lagrangian_greedy_episodes=1.0), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got 1.0"),
         (dict(lagrangian_greedy_episodes=True), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got True"),
         (dict(selection="sequential", lagrangian_greedy_episodes=0.2), "needs selection='lagrangian', got 'sequential'"),
+        (dict(lagrangian_warmup_steps=-1), r"lagrangian_warmup_steps must be an int >= 0 \(env steps\), got -1"),
+        (dict(lagrangian_warmup_steps=1e4), "lagrangian_warmup_steps must be an int >= 0"),
+        (dict(lagrangian_warmup_steps=True), "lagrangian_warmup_steps must be an int >= 0"),
+        (dict(selection="sequential", lagrangian_warmup_steps=100), "needs selection='lagrangian', got 'sequential'"),
         (dict(selection="weighted"), "selection must be one of"),
         (dict(lex_update="sum"), "lex_update must be one of"),
     ],
@@ -220,6 +224,16 @@ def test_greedy_episodes_act_greedily_and_alone_feed_the_constraints():
     fresh = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_greedy_episodes=0.9, **SMALL)
     fresh._draw_episode_modes(np.ones(1, dtype=bool))
     assert not fresh._greedy_envs.any()
+
+
+def test_episodes_before_the_warmup_do_not_feed_the_constraints(tmp_path):
+    # LexChoiceEnv's episodes last 5 steps: 200 end in 1000 steps, 101 of them at or after step 500
+    warm = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_warmup_steps=500, **SMALL).learn(1000)
+    assert warm.lagrangian_state.episodes == 101
+    plain = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", **SMALL).learn(1000)
+    assert plain.lagrangian_state.episodes == 200
+    warm.save(tmp_path / "model.zip")
+    assert LexDQN.load(tmp_path / "model.zip").lagrangian_warmup_steps == 500
 
 
 def test_other_rules_have_no_multipliers():

@@ -126,6 +126,10 @@ class LexDQN(BinnedDQN):
         policy that evaluation sees, not its exploratory version (on Ant, a greedy gait can bounce out of the
         healthy range while the exploratory one does not). They are still stored and trained on. 0 (default):
         every training episode feeds the constraints
+    :param lagrangian_warmup_steps: ``"lagrangian"``: episodes that end before this many env steps do not feed the
+        constraints (0, the default: every episode does). While epsilon decays, the returns change with epsilon
+        rather than with the policy: on Ant a health multiplier wound up in the first 10k steps and held the agent
+        still for the rest of training (benchmarks/RESULTS.md)
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -159,6 +163,7 @@ class LexDQN(BinnedDQN):
         lagrangian_smoothing: float = DEFAULT_SMOOTHING,
         lagrangian_forgetting: float = DEFAULT_FORGETTING,
         lagrangian_greedy_episodes: float = 0.0,
+        lagrangian_warmup_steps: int = 0,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -195,6 +200,14 @@ class LexDQN(BinnedDQN):
             raise ValueError(
                 f"lagrangian_greedy_episodes={lagrangian_greedy_episodes!r} needs selection='lagrangian', got {selection!r}"
             )
+        if isinstance(lagrangian_warmup_steps, bool) or not (
+            isinstance(lagrangian_warmup_steps, int | np.integer) and lagrangian_warmup_steps >= 0
+        ):
+            raise ValueError(f"lagrangian_warmup_steps must be an int >= 0 (env steps), got {lagrangian_warmup_steps!r}")
+        if lagrangian_warmup_steps > 0 and selection != "lagrangian":
+            raise ValueError(
+                f"lagrangian_warmup_steps={lagrangian_warmup_steps!r} needs selection='lagrangian', got {selection!r}"
+            )
         _check_lagrangian_options(lagrangian_pid, lagrangian_relax, lagrangian_smoothing, lagrangian_forgetting)
         slacks = dict(
             slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
@@ -227,6 +240,7 @@ class LexDQN(BinnedDQN):
         self.lagrangian_smoothing = lagrangian_smoothing
         self.lagrangian_forgetting = lagrangian_forgetting
         self.lagrangian_greedy_episodes = lagrangian_greedy_episodes
+        self.lagrangian_warmup_steps = int(lagrangian_warmup_steps)
         # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
@@ -339,8 +353,9 @@ class LexDQN(BinnedDQN):
     ) -> None:
         if self.lagrangian_state is not None:
             self._episode_vector_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
+            warm = self.num_timesteps >= self.lagrangian_warmup_steps
             for env_index in np.flatnonzero(dones):
-                if self.lagrangian_greedy_episodes == 0 or self._greedy_envs[env_index]:
+                if warm and (self.lagrangian_greedy_episodes == 0 or self._greedy_envs[env_index]):
                     self._update_lagrangian(self._episode_vector_returns[env_index])
                 self._episode_vector_returns[env_index] = 0.0
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
