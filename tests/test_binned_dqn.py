@@ -114,6 +114,14 @@ def test_reset_reinitialises_the_last_layers_for_both_networks_and_forgets_their
     assert output.weight.abs().max() <= 1 / np.sqrt(output.in_features)
 
 
+def test_reset_by_hand_before_learning():
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", **SMALL)
+    before = model.q_net.q_net[-1].weight.clone()
+    model.reset_q_net()
+    assert model._n_resets == 1 and not th.equal(model.q_net.q_net[-1].weight, before)
+    assert th.equal(model.q_net_target.q_net[-1].weight, model.q_net.q_net[-1].weight)
+
+
 def test_reset_layers_beyond_the_network_is_an_error():
     model = BinnedDQN("MlpPolicy", "Pendulum-v1", reset_layers=3, **SMALL)  # net_arch [32]: two linear layers
     with pytest.raises(ValueError, match="reset_layers=3 but the Q-network has 2 linear layers"):

@@ -335,6 +335,7 @@ class BinnedDQN(OffPolicyAlgorithm):
             self._update_target()
         if self.reset_interval and self.num_timesteps >= (self._n_resets + 1) * self.reset_interval:
             self.reset_q_net()
+            self.logger.record("train/n_resets", self._n_resets)
 
         if self.exploration_schedule_type == "episodic":
             decays = max(0, self._finished_episodes - self.exploration_warmup_episodes)
@@ -368,7 +369,6 @@ class BinnedDQN(OffPolicyAlgorithm):
             for parameter in module.parameters():
                 optimizer_state.pop(parameter, None)
         self._n_resets += 1
-        self.logger.record("train/n_resets", self._n_resets)
 
     def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
         """
