@@ -352,13 +352,13 @@ class BinnedDQN(OffPolicyAlgorithm):
         optimizer moments. The replay buffer and the other layers are kept.
         """
         online, target = list(self.q_net.q_net), list(self.q_net_target.q_net)
-        linear_at = [i for i, module in enumerate(online) if isinstance(module, nn.Linear | DuelingHead)]
-        if self.reset_layers is not None and self.reset_layers > len(linear_at):
-            raise ValueError(f"reset_layers={self.reset_layers} but the Q-network has {len(linear_at)} linear layers")
-        if self.reset_layers is None:  # the features extractor too (a CNN's)
+        if self.reset_layers is None:  # the whole network, with the features extractor (a CNN's)
             online, target = [self.q_net.features_extractor, *online], [self.q_net_target.features_extractor, *target]
             first = 0
         else:
+            linear_at = [i for i, module in enumerate(online) if isinstance(module, nn.Linear | DuelingHead)]
+            if self.reset_layers > len(linear_at):
+                raise ValueError(f"reset_layers={self.reset_layers} but the Q-network has {len(linear_at)} linear layers")
             first = linear_at[-self.reset_layers]
         optimizer_state = self.policy.optimizer.state
         for module, target_module in zip(online[first:], target[first:], strict=True):
