@@ -41,6 +41,13 @@ def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
         raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
 
 
+def _concatenate(first: th.Tensor | dict[str, th.Tensor], second: th.Tensor | dict[str, th.Tensor]) -> Any:
+    """:return: the two batches of observations (tensors, or dicts of them) as one"""
+    if isinstance(first, dict):
+        return {key: th.cat([first[key], second[key]]) for key in first}  # type: ignore[index]
+    return th.cat([first, second])  # type: ignore[list-item]
+
+
 def wrap_box_env(env: GymEnv | str | None, n_bins: int | None) -> GymEnv | None:
     """
     Wrap an env with a ``Box`` action space in :class:`MultiDiscreteToBox`.
@@ -123,6 +130,12 @@ class BinnedDQN(OffPolicyAlgorithm):
     :param reset_layers: how many of the Q-network's linear layers a reset re-initialises, counted from the output
         (1: the output layer; the LayerNorms between them too), or None (default): the whole network. The target
         network takes the new layers at once, and the optimizer forgets their moments
+    :param target_network: True (default): the Double-DQN target of a target network, copied every
+        ``target_update_interval`` steps. False: CrossQ's update (Bhatt et al., ICLR 2024): no target network; the
+        current and the next observations go through the Q-network in one batch (so that batch normalisation,
+        ``policy_kwargs=dict(batch_norm=True, layer_norm=False)``, sees both), and the next half, detached, both
+        chooses the next bins and values them. ``tau`` and ``target_update_interval`` are then unused; CrossQ also
+        lowers Adam's first beta (``optimizer_kwargs=dict(betas=(0.5, 0.999))``)
     :param max_grad_norm: The maximum value for the gradient clipping
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -175,6 +188,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         reward_scale: float = 1.0,
         reset_interval: int = 0,
         reset_layers: int | None = None,
+        target_network: bool = True,
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -210,6 +224,11 @@ class BinnedDQN(OffPolicyAlgorithm):
             isinstance(reset_layers, bool) or not isinstance(reset_layers, int | np.integer) or reset_layers < 1
         ):
             raise ValueError(f"reset_layers must be None (the whole network) or an int >= 1, got {reset_layers!r}")
+
+        if not isinstance(target_network, bool):
+            raise ValueError(f"target_network must be True or False, got {target_network!r}")
+        if not target_network and tau != 1.0:
+            raise ValueError(f"tau={tau!r} is the target network's update: target_network=False has none (leave tau at 1)")
 
         super().__init__(
             policy,
@@ -252,6 +271,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.reward_scale = reward_scale
         self.reset_interval = int(reset_interval)
         self.reset_layers = reset_layers
+        self.target_network = target_network
         self.max_grad_norm = max_grad_norm
         self._n_resets = 0  # resets done so far: the schedule is num_timesteps-based, so it survives save/load
         # For updating the target network with multiple envs
@@ -273,9 +293,9 @@ class BinnedDQN(OffPolicyAlgorithm):
                 warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()
         self._create_aliases()
-        # Copy running stats, see SB3 GH issue #996
-        self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_"])
-        self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_"])
+        # Copy running stats, see SB3 GH issue #996 (BatchNorm's running_*, BatchRenorm's ra_*)
+        self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_", "ra_"])
+        self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_", "ra_"])
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
@@ -326,7 +346,9 @@ class BinnedDQN(OffPolicyAlgorithm):
         Called in ``collect_rollouts()`` after each step in the environment.
         """
         self._n_calls += 1
-        if self.target_update_interval == "episode":
+        if not self.target_network:
+            pass  # nothing reads the target network
+        elif self.target_update_interval == "episode":
             if self._finished_episodes > self._target_synced_episodes:
                 self._target_synced_episodes = self._finished_episodes
                 self._update_target()
@@ -404,6 +426,12 @@ class BinnedDQN(OffPolicyAlgorithm):
         """
         return self._action_values(quantiles.movedim(-1, 1), actions).movedim(1, -1)
 
+    def _head_action_values(self, head_values: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """:meth:`_action_values` (or with quantiles :meth:`_quantile_action_values`) of the Q-network's ``head_values()``"""
+        if self.q_net.n_quantiles is not None:
+            return self._quantile_action_values(head_values, actions)
+        return self._action_values(head_values, actions)
+
     def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
         """:return: the rewards times ``reward_scale``, shaped to broadcast against :meth:`_action_values` (``(batch, 1)``)"""
         return replay_data.rewards * self.reward_scale
@@ -433,29 +461,32 @@ class BinnedDQN(OffPolicyAlgorithm):
             # (batch, 1) -> (batch, 1, ..., 1) so that it broadcasts against the values of every objective
             not_done_discounts = ((1 - replay_data.dones) * discounts).view(-1, *([1] * (rewards.dim() - 1)))
 
+            observations, next_observations = replay_data.observations, replay_data.next_observations
+            if self.target_network:
+                with th.no_grad():
+                    # Double DQN: the online network chooses the next bins (by their means), the target network values them
+                    next_actions = self._next_bins(self.q_net(next_observations))
+                    next_head_values = self.q_net_target.head_values(next_observations)
+                current_head_values = self.q_net.head_values(observations)
+            else:
+                # CrossQ: one forward pass of both batches; the next half, detached, chooses and values the next bins
+                both = _concatenate(observations, next_observations)
+                current_head_values, next_head_values = self.q_net.head_values(both).split(batch_size)
+                next_head_values = next_head_values.detach()
+                with th.no_grad():
+                    next_actions = self._next_bins(self.q_net.q_values_from_heads(next_head_values))
+
             with th.no_grad():
-                # Double DQN: the online network chooses the next bins (by their means), the target network values them
-                next_actions = self._next_bins(self.q_net(replay_data.next_observations))
-                if distributional:
-                    next_quantiles = self.q_net_target.quantile_values(replay_data.next_observations)
-                    next_q_values = self._quantile_action_values(next_quantiles, next_actions)
-                elif n_critics == 1:
-                    next_q_values = self._action_values(self.q_net_target(replay_data.next_observations), next_actions)
-                else:
+                next_q_values = self._head_action_values(next_head_values, next_actions)
+                if n_critics > 1:
                     # Twin critics: one target for all, from their min (or mean) at the chosen bins
-                    next_critic_values = self.q_net_target.critic_values(replay_data.next_observations)
-                    next_q_values = self._action_values(next_critic_values, next_actions)
                     next_q_values = next_q_values.amin(dim=1) if self.critic_target == "min" else next_q_values.mean(dim=1)
                 target_q_values = rewards + not_done_discounts * next_q_values
 
-            if distributional:
-                current_q_values = self._quantile_action_values(self.q_net.quantile_values(replay_data.observations), actions)
-            elif n_critics == 1:
-                current_q_values = self._action_values(self.q_net(replay_data.observations), actions)
-            else:
+            current_q_values = self._head_action_values(current_head_values, actions)
+            if n_critics > 1:
                 # Every critic regresses to the shared target: critics count as more samples of the batch
-                critic_values = self.q_net.critic_values(replay_data.observations)
-                current_q_values = self._action_values(critic_values, actions).flatten(0, 1)
+                current_q_values = current_q_values.flatten(0, 1)
                 target_q_values = target_q_values.repeat_interleave(n_critics, dim=0)
             loss = self._loss(current_q_values, target_q_values)
             losses.append(loss.item())

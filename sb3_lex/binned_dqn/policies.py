@@ -3,6 +3,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from sb3_contrib.common.torch_layers import BatchRenorm1d
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import (
     BaseFeaturesExtractor,
@@ -32,6 +33,18 @@ def action_bins(action_space: spaces.Space) -> np.ndarray:
             raise ValueError(f"Only 1-D MultiDiscrete action spaces starting at 0 are supported, got {action_space}")
         return action_space.nvec.astype(np.int64)
     raise TypeError(f"Binned Q-networks need a Discrete or MultiDiscrete action space, got {action_space}")
+
+
+class ResettableBatchRenorm1d(BatchRenorm1d):
+    """sb3-contrib's ``BatchRenorm1d`` (CrossQ's normalisation) with ``reset_parameters()``, which a periodic reset calls."""
+
+    def reset_parameters(self) -> None:
+        with th.no_grad():
+            self.scale.fill_(1.0)
+            self.bias.zero_()
+            self.ra_mean.zero_()
+            self.ra_var.fill_(1.0)
+            self.steps.zero_()
 
 
 class DuelingHead(nn.Module):
@@ -89,6 +102,13 @@ class BinnedQNetwork(BasePolicy):
         the default: all of them, the mean). Fewer make the choice risk-averse: each bin is valued by the CVaR of its
         return at level ``cvar_quantiles / n_quantiles``, so bins whose returns have a bad tail (e.g. an early end)
         lose to safer ones of the same mean. The TD targets stay the quantiles of the bins so chosen
+    :param batch_norm: Whether every linear layer is preceded by batch renormalisation (sb3-contrib's
+        ``BatchRenorm1d``, as in CrossQ's critic: Bhatt et al., ICLR 2024), the input layer included. Not combined with
+        ``layer_norm``. Meant for the algorithm's ``target_network=False``, whose one forward pass normalises the
+        current and the next observations together
+    :param batch_norm_momentum: the rate at which the running statistics follow the batches' (CrossQ's 0.01)
+    :param renorm_warmup_steps: forward passes in training mode that normalise with the batch's statistics alone,
+        before batch renormalisation corrects them towards the running ones (CrossQ's 100k)
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -108,10 +128,23 @@ class BinnedQNetwork(BasePolicy):
         dueling: bool = False,
         n_quantiles: int | None = None,
         cvar_quantiles: int | None = None,
+        batch_norm: bool = False,
+        batch_norm_momentum: float = 0.01,
+        renorm_warmup_steps: int = 100_000,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
+        if not isinstance(batch_norm, bool):
+            raise ValueError(f"batch_norm must be True or False, got {batch_norm!r}")
+        if batch_norm and layer_norm:
+            raise ValueError(f"batch_norm=True replaces the LayerNorms: pass layer_norm=False, got layer_norm={layer_norm!r}")
+        if isinstance(batch_norm_momentum, bool) or not (
+            isinstance(batch_norm_momentum, int | float) and 0.0 < batch_norm_momentum <= 1.0
+        ):
+            raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {batch_norm_momentum!r}")
+        if isinstance(renorm_warmup_steps, bool) or not isinstance(renorm_warmup_steps, int) or renorm_warmup_steps < 0:
+            raise ValueError(f"renorm_warmup_steps must be an int >= 0, got {renorm_warmup_steps!r}")
         if not isinstance(dueling, bool):
             raise ValueError(f"dueling must be True or False, got {dueling!r}")
         if not (isinstance(layer_norm, bool) or layer_norm == "first"):
@@ -147,6 +180,9 @@ class BinnedQNetwork(BasePolicy):
         self.dueling = dueling
         self.n_quantiles = n_quantiles
         self.cvar_quantiles = cvar_quantiles
+        self.batch_norm = batch_norm
+        self.batch_norm_momentum = batch_norm_momentum
+        self.renorm_warmup_steps = renorm_warmup_steps
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
         layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)) * (n_quantiles or 1))
@@ -162,6 +198,18 @@ class BinnedQNetwork(BasePolicy):
             self.register_buffer("invalid_bins", th.as_tensor(np.arange(self.n_bins)[None] >= bins[:, None]))
 
     def _make_mlp(self, output_dim: int) -> list[nn.Module]:
+        if self.batch_norm:
+            batch_renorm = ResettableBatchRenorm1d
+            return create_mlp(
+                self.features_dim,
+                output_dim,
+                self.net_arch,
+                self.activation_fn,
+                with_bias=self.bias,
+                pre_linear_modules=[
+                    lambda n: batch_renorm(n, momentum=self.batch_norm_momentum, warmup_steps=self.renorm_warmup_steps)
+                ],
+            )
         if not self.layer_norm:
             return create_mlp(self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias)
         layers: list[nn.Module] = []
@@ -198,26 +246,48 @@ class BinnedQNetwork(BasePolicy):
             raise ValueError("quantile_values() needs a distributional head: build the network with n_quantiles >= 2")
         return self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape, self.n_quantiles)
 
-    def forward(self, obs: PyTorchObs) -> th.Tensor:
+    def head_values(self, obs: PyTorchObs) -> th.Tensor:
         """
+        The output of every head, before the heads are reduced to one Q-value per bin (:meth:`q_values_from_heads`).
+
         :param obs: Observation
+        :return: ``(batch, n_critics, *q_shape)`` with twin critics (missing bins masked, as :meth:`critic_values`),
+            ``(batch, *q_shape, n_quantiles)`` with quantiles (unmasked, as :meth:`quantile_values`), else the Q-values
+            ``(batch, *q_shape)``
+        """
+        output = self.q_net(self.extract_features(obs, self.features_extractor))
+        if self.n_quantiles is not None:
+            return output.view(-1, *self.q_shape, self.n_quantiles)
+        values = output.view(-1, self.n_critics, *self.q_shape) if self.n_critics > 1 else output.view(-1, *self.q_shape)
+        if self.invalid_bins is not None:
+            values = values.masked_fill(self.invalid_bins, -th.inf)
+        return values
+
+    def q_values_from_heads(self, head_values: th.Tensor) -> th.Tensor:
+        """
+        :param head_values: the output of :meth:`head_values`
         :return: Q-values (the mean of the critics, or of the quantiles: of the lowest ``cvar_quantiles``), shape
             ``(batch, *q_shape)``
         """
         if self.n_critics > 1:
-            return self.critic_values(obs).mean(dim=1)
-        if self.n_quantiles is not None:
-            quantiles = self.quantile_values(obs)
-            if self.cvar_quantiles is not None and self.cvar_quantiles < self.n_quantiles:
-                # Quantile regression does not keep its outputs in order: sort before taking the lowest
-                quantiles = quantiles.sort(dim=-1).values[..., : self.cvar_quantiles]
-            q_values = quantiles.mean(dim=-1)
-        else:
-            # One critic: no critic axis to add and take away again (this runs three times per gradient step)
-            q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
+            return head_values.mean(dim=1)
+        if self.n_quantiles is None:
+            return head_values
+        quantiles = head_values
+        if self.cvar_quantiles is not None and self.cvar_quantiles < self.n_quantiles:
+            # Quantile regression does not keep its outputs in order: sort before taking the lowest
+            quantiles = quantiles.sort(dim=-1).values[..., : self.cvar_quantiles]
+        q_values = quantiles.mean(dim=-1)
         if self.invalid_bins is not None:
             q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
         return q_values
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        :param obs: Observation
+        :return: Q-values (:meth:`q_values_from_heads` of :meth:`head_values`), shape ``(batch, *q_shape)``
+        """
+        return self.q_values_from_heads(self.head_values(obs))
 
     def select_bins(self, q_values: th.Tensor) -> th.Tensor:
         """
@@ -245,6 +315,9 @@ class BinnedQNetwork(BasePolicy):
                 dueling=self.dueling,
                 n_quantiles=self.n_quantiles,
                 cvar_quantiles=self.cvar_quantiles,
+                batch_norm=self.batch_norm,
+                batch_norm_momentum=self.batch_norm_momentum,
+                renorm_warmup_steps=self.renorm_warmup_steps,
             )
         )
         return data

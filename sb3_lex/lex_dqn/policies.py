@@ -73,6 +73,7 @@ class LexQNetwork(BinnedQNetwork):
         dueling: bool = False,
         n_quantiles: int | None = None,
         cvar_quantiles: int | None = None,
+        **network_kwargs: Any,
     ) -> None:
         if isinstance(n_objectives, bool) or not isinstance(n_objectives, int) or n_objectives < 1:
             raise ValueError(f"n_objectives must be an int >= 1, got {n_objectives!r}")
@@ -91,7 +92,7 @@ class LexQNetwork(BinnedQNetwork):
         self.td_error_decay = td_error_decay
         super().__init__(
             observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images, bias,
-            layer_norm, dueling=dueling, n_quantiles=n_quantiles, cvar_quantiles=cvar_quantiles,
+            layer_norm, dueling=dueling, n_quantiles=n_quantiles, cvar_quantiles=cvar_quantiles, **network_kwargs,
         )
         self.tracks_td_error = any(self.td_error_slacks) and selection != "lagrangian"
         if selection == "lagrangian":
