@@ -89,6 +89,15 @@ def test_forgetting_gives_up_a_best_not_reached_again():
     assert again.best[0] > 11.0  # a new best is tracked at once
 
 
+def test_forgetting_per_objective():
+    """One share per objective: the first keeps its exact best, the second gives its up."""
+    state = LagrangianState(3)
+    tolerances = dict(relative=[0.0] * 3, absolute=[0.5] * 3, noise=[0.0] * 3)
+    for episode_return in [[10.0, 10.0, 0.0]] * 2 + [[4.0, 4.0, 0.0]] * 30:
+        update_lagrangian(state, episode_return, smoothing=0.5, forgetting=[0.0, 0.1, 0.0], **tolerances)
+    assert state.best[0] == 10.0 and 4.0 < state.best[1] < 4.5
+
+
 def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
     state = _warmed_up([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0], [10.0, 0.0]])
     assert state.standard_error()[0] > 0
@@ -179,8 +188,10 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(lagrangian_pid=(1.0, -0.1, 0.0)), "lagrangian_pid must be three finite gains"),
         (dict(lagrangian_relax=0.0), r"lagrangian_relax must lie in \(0, 1\], got 0.0"),
         (dict(lagrangian_smoothing=1.0), r"lagrangian_smoothing must lie in \[0, 1\), got 1.0"),
-        (dict(lagrangian_forgetting=1.0), r"lagrangian_forgetting must lie in \[0, 1\), got 1.0"),
-        (dict(lagrangian_forgetting=-0.01), r"lagrangian_forgetting must lie in \[0, 1\), got -0.01"),
+        (dict(lagrangian_forgetting=1.0), r"lagrangian_forgetting must lie in \[0, 1\) \(one number, .*got 1.0"),
+        (dict(lagrangian_forgetting=-0.01), r"lagrangian_forgetting must lie in \[0, 1\) \(one number, .*got -0.01"),
+        (dict(lagrangian_forgetting=[0.0, 1.0]), r"lagrangian_forgetting must lie in \[0, 1\).*got \[0.0, 1.0\]"),
+        (dict(lagrangian_forgetting=[0.0, 0.01]), "lagrangian_forgetting has 2 values, but 2 objectives"),
         (dict(lagrangian_greedy_episodes=1.0), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got 1.0"),
         (dict(lagrangian_greedy_episodes=True), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got True"),
         (dict(selection="sequential", lagrangian_greedy_episodes=0.2), "needs selection='lagrangian', got 'sequential'"),

@@ -107,7 +107,7 @@ def update_lagrangian(
     pid: tuple[float, float, float] = DEFAULT_PID,
     relax: float = DEFAULT_RELAX,
     smoothing: float = DEFAULT_SMOOTHING,
-    forgetting: float = DEFAULT_FORGETTING,
+    forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
 ) -> None:
     """
     Fold one finished episode's return vector into the state, in place, and update the multipliers.
@@ -124,7 +124,7 @@ def update_lagrangian(
     :param relax: how much slower the integral falls than it rises, in (0, 1]
     :param smoothing: the weight of the past in the moving averages over episodes, in [0, 1)
     :param forgetting: in [0, 1), the share of the gap between ``Jhat_k`` and a lower ``J_k`` that ``Jhat_k``
-        gives up per episode (0: ``Jhat_k`` is the exact tracked best)
+        gives up per episode (0: ``Jhat_k`` is the exact tracked best); one for all, or K (the last unused)
     """
     episode_return = np.asarray(episode_return, dtype=np.float64)
     previous = state.mean_return.copy()
@@ -141,6 +141,7 @@ def update_lagrangian(
     if state.episodes < 1.0 / (1.0 - smoothing):
         return
     kp, ki, kd = pid
+    forgetting = np.broadcast_to(np.asarray(forgetting, dtype=np.float64), (state.n_objectives,))
     above_hold = True
     standard_error = state.standard_error()
     for k in range(state.n_objectives - 1):
@@ -148,7 +149,7 @@ def update_lagrangian(
         if np.isnan(state.best[k]) or (above_hold and state.mean_return[k] > state.best[k]):
             state.best[k] = state.mean_return[k]
         elif state.mean_return[k] < state.best[k]:
-            state.best[k] -= forgetting * (state.best[k] - state.mean_return[k])
+            state.best[k] -= forgetting[k] * (state.best[k] - state.mean_return[k])
         bound = state.best[k] - relative[k] * abs(state.best[k]) - absolute[k] - noise[k] * standard_error[k]
         # The unit of the errors: the objective's typical |return|, or its spread when that is larger (a return
         # near 0 would otherwise turn noise into large violations)

@@ -119,7 +119,9 @@ class LexDQN(BinnedDQN):
         multipliers move)
     :param lagrangian_forgetting: ``"lagrangian"``: in [0, 1), the share of the gap to a lower smoothed return
         that the tracked best ``Jhat_k`` gives up per episode. 0 (default): the exact best, a fixed bound;
-        above 0, a best not reached again is given up slowly (learners whose returns peak and settle: Ant)
+        above 0, a best not reached again is given up slowly (learners whose returns peak and settle: Ant). One
+        number for all, or a list with one per objective but the last (e.g. ``[0, 0.01]`` on ``[HLT,5FWD,CST]``:
+        a health that the agent reached stays the bound, while a peak of forward progress is given up slowly)
     :param lagrangian_greedy_episodes: ``"lagrangian"``: share, in [0, 1), of training episodes (drawn per env at
         each episode start, once ``learning_starts`` has passed) that act greedily, without epsilon or
         ``bin_noise_std``, and then only these episodes' returns feed the constraints: ``J_k`` measures the greedy
@@ -161,7 +163,7 @@ class LexDQN(BinnedDQN):
         lagrangian_pid: Sequence[float] = DEFAULT_PID,
         lagrangian_relax: float = DEFAULT_RELAX,
         lagrangian_smoothing: float = DEFAULT_SMOOTHING,
-        lagrangian_forgetting: float = DEFAULT_FORGETTING,
+        lagrangian_forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
         lagrangian_greedy_episodes: float = 0.0,
         lagrangian_warmup_steps: int = 0,
         _init_setup_model: bool = True,
@@ -311,6 +313,7 @@ class LexDQN(BinnedDQN):
         self._noise_tolerances = per_objective_slacks(
             "lagrangian_noise_tolerance", self.lagrangian_noise_tolerance, k, "sequential"
         )
+        self._forgettings = per_objective_slacks("lagrangian_forgetting", self.lagrangian_forgetting, k, "sequential")
         base = self.lagrangian_base_weights
         if isinstance(base, list | tuple) and len(base) != k:
             raise ValueError(f"lagrangian_base_weights has {len(base)} values, but there are {k} objectives: got {list(base)}")
@@ -364,7 +367,7 @@ class LexDQN(BinnedDQN):
         state = self.lagrangian_state
         update_lagrangian(
             state, episode_return, self._tolerances, self._absolute_tolerances, self._noise_tolerances, self.lagrangian_pid,
-            self.lagrangian_relax, self.lagrangian_smoothing, self.lagrangian_forgetting,
+            self.lagrangian_relax, self.lagrangian_smoothing, self._forgettings,
         )  # fmt: skip
         self._apply_objective_weights()
         weights = self.objective_weights()
@@ -526,7 +529,9 @@ class LexDQN(BinnedDQN):
         return actions
 
 
-def _check_lagrangian_options(pid: Sequence[float], relax: float, smoothing: float, forgetting: float) -> None:
+def _check_lagrangian_options(
+    pid: Sequence[float], relax: float, smoothing: float, forgetting: float | Sequence[float]
+) -> None:
     def is_number(value: Any) -> bool:
         return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -536,5 +541,9 @@ def _check_lagrangian_options(pid: Sequence[float], relax: float, smoothing: flo
         raise ValueError(f"lagrangian_relax must lie in (0, 1], got {relax!r}")
     if not (is_number(smoothing) and 0.0 <= smoothing < 1.0):
         raise ValueError(f"lagrangian_smoothing must lie in [0, 1), got {smoothing!r}")
-    if not (is_number(forgetting) and 0.0 <= forgetting < 1.0):
-        raise ValueError(f"lagrangian_forgetting must lie in [0, 1), got {forgetting!r}")
+    # The count per objective is checked once K is known (_setup_lagrangian); the values here
+    shares = list(forgetting) if isinstance(forgetting, list | tuple) else [forgetting]
+    if not all(is_number(share) and 0.0 <= share < 1.0 for share in shares):
+        raise ValueError(
+            f"lagrangian_forgetting must lie in [0, 1) (one number, or one per objective but the last), got {forgetting!r}"
+        )
