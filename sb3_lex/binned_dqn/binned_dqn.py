@@ -347,7 +347,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         """
         self._n_calls += 1
         if not self.target_network:
-            pass  # nothing reads the target network
+            pass  # target_network=False: there is no target to update
         elif self.target_update_interval == "episode":
             if self._finished_episodes > self._target_synced_episodes:
                 self._target_synced_episodes = self._finished_episodes

@@ -1,3 +1,4 @@
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -198,18 +199,14 @@ class BinnedQNetwork(BasePolicy):
             self.register_buffer("invalid_bins", th.as_tensor(np.arange(self.n_bins)[None] >= bins[:, None]))
 
     def _make_mlp(self, output_dim: int) -> list[nn.Module]:
-        if self.batch_norm:
-            batch_renorm = ResettableBatchRenorm1d
-            return create_mlp(
-                self.features_dim,
-                output_dim,
-                self.net_arch,
-                self.activation_fn,
-                with_bias=self.bias,
-                pre_linear_modules=[
-                    lambda n: batch_renorm(n, momentum=self.batch_norm_momentum, warmup_steps=self.renorm_warmup_steps)
-                ],
+        if self.batch_norm:  # before every linear layer, as CrossQ's critic
+            batch_renorm = partial(
+                ResettableBatchRenorm1d, momentum=self.batch_norm_momentum, warmup_steps=self.renorm_warmup_steps
             )
+            return create_mlp(
+                self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias,
+                pre_linear_modules=[batch_renorm],  # type: ignore[list-item]
+            )  # fmt: skip
         if not self.layer_norm:
             return create_mlp(self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias)
         layers: list[nn.Module] = []
@@ -231,10 +228,8 @@ class BinnedQNetwork(BasePolicy):
         :param obs: Observation
         :return: the Q-values of every critic, shape ``(batch, n_critics, *q_shape)``
         """
-        q_values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, self.n_critics, *self.q_shape)
-        if self.invalid_bins is not None:
-            q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
-        return q_values
+        values = self.head_values(obs)
+        return values if self.n_critics > 1 else values.unsqueeze(1)
 
     def quantile_values(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -244,7 +239,7 @@ class BinnedQNetwork(BasePolicy):
         """
         if self.n_quantiles is None:
             raise ValueError("quantile_values() needs a distributional head: build the network with n_quantiles >= 2")
-        return self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape, self.n_quantiles)
+        return self.head_values(obs)
 
     def head_values(self, obs: PyTorchObs) -> th.Tensor:
         """
