@@ -398,7 +398,8 @@ def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
     entry = load_hyperparams(algo, "Ant-v4")
     runs = [run for run in expand(GRID_ALIASES["main"], [0], budget="main") if run.point.algo == algo]
     assert len(runs) == (1 if algo == "binned_dqn" else 2)
-    per_order = {"n_timesteps", "env_wrapper", "lagrangian_base_weights"}  # the base weights follow the order
+    # the base weights follow the order; health first keeps the full per-objective losses and no warm-up
+    per_order = {"n_timesteps", "env_wrapper", "lagrangian_base_weights", "objective_loss_weight", "lagrangian_warmup_steps"}
     for run in runs:
         hyperparams = run.point.hyperparams
         assert {key: hyperparams[key] for key in set(entry) - per_order} == {key: entry[key] for key in set(entry) - per_order}
@@ -413,6 +414,9 @@ def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
         assert [run.point.hyperparams["selection"] for run in runs] == ["lagrangian", "lagrangian"]
         assert [run.point.hyperparams["lagrangian_base_weights"] for run in runs] == [[0.2, 1, 1], [1, 0.2, 1]]
         assert entry["lagrangian_base_weights"] == [0.2, 1, 1]
+        assert (entry["objective_loss_weight"], entry["lagrangian_warmup_steps"]) == (0.1, 30000)
+        hyperparams = [run.point.hyperparams for run in runs]
+        assert [(hp["objective_loss_weight"], hp["lagrangian_warmup_steps"]) for hp in hyperparams] == [(0.1, 30000), (1.0, 0)]
 
 
 def test_a_change_of_the_zoo_recipe_changes_the_main_grids_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

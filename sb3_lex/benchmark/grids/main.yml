@@ -44,3 +44,7 @@ groups:
         "[HLT,5FWD,CST]":
           env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
           lagrangian_base_weights: [1, 0.2, 1]
+          # Health first, the full per-objective losses and no warm-up stayed healthier over three seeds ("LAG5-h",
+          # 920 steps, against 802 with the zoo entry's 0.1 and 30k: "LAG5-h-c.1-W30k" in RESULTS.md)
+          objective_loss_weight: 1.0
+          lagrangian_warmup_steps: 0

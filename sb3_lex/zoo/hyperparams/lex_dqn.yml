@@ -37,6 +37,12 @@ Ant-v4: &ant
   lagrangian_base_weights: [0.2, 1, 1]
   lagrangian_forgetting: 0.01
   lagrangian_relax: 0.1
+  # The per-objective losses at a tenth beside the weighted one, and no constraint fed by the first 30k steps'
+  # (exploration's) returns: [5FWD,HLT,CST] meets its bars over three seeds so ("LAG5-f-c.1-W30k" in RESULTS.md:
+  # FWD 586, 959 steps, CST -313 against the scalar agent's 254 and -491). [HLT,5FWD,CST] did better without them
+  # (the main grid sets them back for that order).
+  objective_loss_weight: 0.1
+  lagrangian_warmup_steps: 30000
   policy_kwargs:
     net_arch: [512, 128]
     layer_norm: true
