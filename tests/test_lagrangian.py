@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 from tbparse import SummaryReader
 
 from sb3_lex import LexDQN
@@ -96,6 +97,45 @@ def test_forgetting_per_objective():
     for episode_return in [[10.0, 10.0, 0.0]] * 2 + [[4.0, 4.0, 0.0]] * 30:
         update_lagrangian(state, episode_return, smoothing=0.5, forgetting=[0.0, 0.1, 0.0], **tolerances)
     assert state.best[0] == 10.0 and 4.0 < state.best[1] < 4.5
+
+
+@pytest.mark.parametrize("priority", [False, True])
+def test_priority_holds_the_multipliers_below_a_violated_constraint(priority):
+    """Both constraints violated: with priority, the second multiplier waits until the first constraint holds."""
+    state = LagrangianState(3)
+    options = dict(relative=[0.0] * 3, absolute=[0.5] * 3, noise=[0.0] * 3, pid=(0.5, 0.05, 0.5), smoothing=0.5)
+    for episode_return in [[10.0, 10.0, 0.0]] * 2 + [[4.0, 4.0, 0.0]] * 5:
+        update_lagrangian(state, episode_return, priority=priority, **options)
+    assert not state.holds[0] and not state.holds[1] and state.multipliers[0] > 0.5
+    if priority:
+        assert state.multipliers[1] == state.integral[1] == 0.0
+        # first-order weights on base [1, 0.2, 1]: health's weight rises, forward progress keeps its base
+        np.testing.assert_allclose(first_order_weights([1.0, 0.2, 1.0], state.multipliers)[1], 0.2)
+    else:
+        assert state.multipliers[1] > 0.5 and state.integral[1] > 0
+    # once the first constraint holds again, the second's multiplier follows its own violation
+    for _ in range(5):
+        update_lagrangian(state, [10.0, 4.0, 0.0], priority=priority, **options)
+    assert state.holds[0] and not state.holds[1] and state.multipliers[1] > 0.5 and state.integral[1] > 0
+
+
+def test_priority_lets_a_held_multiplier_fall():
+    """A multiplier wound up before the constraint above was violated may fall while it is held, never rise."""
+    state = LagrangianState(3)
+    options = dict(relative=[0.0] * 3, absolute=[0.5] * 3, noise=[0.0] * 3, pid=(0.0, 0.05, 0.0), smoothing=0.5,
+                   relax=1.0, priority=True)  # fmt: skip
+    for episode_return in [[10.0, 10.0, 0.0]] * 2 + [[10.0, 4.0, 0.0]] * 5:
+        update_lagrangian(state, episode_return, **options)
+    wound_up = state.integral[1]
+    assert state.holds[0] and wound_up > 0
+    integrals = []
+    # the first constraint violated throughout: the second's integral is held while it is violated, and falls once
+    # it holds
+    for episode_return in [[4.0, 4.0, 0.0]] * 3 + [[4.0, 20.0, 0.0]] * 4:
+        update_lagrangian(state, episode_return, **options)
+        integrals.append(state.integral[1])
+    assert not state.holds[0] and state.holds[1]
+    assert integrals[:3] == [wound_up] * 3 and integrals[-1] < wound_up
 
 
 def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
@@ -199,6 +239,8 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(lagrangian_warmup_steps=1e4), "lagrangian_warmup_steps must be an int >= 0"),
         (dict(lagrangian_warmup_steps=True), "lagrangian_warmup_steps must be an int >= 0"),
         (dict(selection="sequential", lagrangian_warmup_steps=100), "needs selection='lagrangian', got 'sequential'"),
+        (dict(lagrangian_priority=1), "lagrangian_priority must be True or False, got 1"),
+        (dict(selection="sequential", lagrangian_priority=True), "needs selection='lagrangian', got 'sequential'"),
         (dict(selection="weighted"), "selection must be one of"),
         (dict(lex_update="sum"), "lex_update must be one of"),
     ],
@@ -245,6 +287,18 @@ def test_episodes_before_the_warmup_do_not_feed_the_constraints(tmp_path):
     assert plain.lagrangian_state.episodes == 200
     warm.save(tmp_path / "model.zip")
     assert LexDQN.load(tmp_path / "model.zip").lagrangian_warmup_steps == 500
+
+
+def test_priority_reaches_the_update_and_survives_save_load(tmp_path):
+    model = LexDQN("MlpPolicy", LexChoiceEnv(table=LEX_TIES_TABLE), selection="lagrangian", lagrangian_priority=True,
+                   lagrangian_smoothing=0.5, lagrangian_tolerance=0.0, lagrangian_noise_tolerance=0.0, **SMALL)  # fmt: skip
+    model.set_logger(configure(None, []))
+    for episode_return in [[5.0, 5.0, 0.0]] * 2 + [[1.0, 1.0, 0.0]] * 4:  # both constraints violated
+        model._update_lagrangian(np.array(episode_return))
+    state = model.lagrangian_state
+    assert state.multipliers[0] > 0 and state.multipliers[1] == 0.0
+    model.save(tmp_path / "model.zip")
+    assert LexDQN.load(tmp_path / "model.zip").lagrangian_priority is True
 
 
 def test_other_rules_have_no_multipliers():

@@ -22,6 +22,10 @@ that the agent acts on greedily.
   clamped at 0, the derivative one-sided (a falling ``J_k`` raises the multiplier). A greedy policy on a weighted
   sum is deterministic, so plain dual ascent would flip it around the switching weight: the integral falls
   ``relax`` times slower than it rises, which keeps the multiplier above the switch once a violation put it there.
+- With ``priority``, a constraint below a violated one does not raise its multiplier (its violation counts as 0,
+  its integral may only fall): with two constraints violated at once, first-order weights raise a later objective
+  with a small base weight by more than the earlier one (on Ant, ``[HLT,5FWD,CST]``: forward progress's weight
+  rose tenfold over its base, health's threefold; benchmarks/RESULTS.md), and the priority is lost.
 - The weights are Skalse et al.'s first-order weights (IJCAI 2022): ``w_k = beta_k + mu_k * sum_{j>k} beta_j``
   with base weights ``beta`` (LexDQN's ``lagrangian_base_weights``): with every constraint slack the agent acts on
   the base scalarisation, and a multiplier of 1 makes objective k count as much again as all the later ones.
@@ -108,6 +112,7 @@ def update_lagrangian(
     relax: float = DEFAULT_RELAX,
     smoothing: float = DEFAULT_SMOOTHING,
     forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
+    priority: bool = False,
 ) -> None:
     """
     Fold one finished episode's return vector into the state, in place, and update the multipliers.
@@ -125,6 +130,8 @@ def update_lagrangian(
     :param smoothing: the weight of the past in the moving averages over episodes, in [0, 1)
     :param forgetting: in [0, 1), the share of the gap between ``Jhat_k`` and a lower ``J_k`` that ``Jhat_k``
         gives up per episode (0: ``Jhat_k`` is the exact tracked best); one for all, or K (the last unused)
+    :param priority: whether a constraint below a violated one holds its multiplier: its error counts as at most
+        0 and its derivative term as 0, so that its multiplier does not rise until every constraint above holds
     """
     episode_return = np.asarray(episode_return, dtype=np.float64)
     previous = state.mean_return.copy()
@@ -155,8 +162,10 @@ def update_lagrangian(
         # near 0 would otherwise turn noise into large violations)
         unit = max(state.scale[k], np.sqrt(state.variance[k]), 1e-8)
         error = (bound - state.mean_return[k]) / unit
-        state.integral[k] = max(0.0, state.integral[k] + ki * error * (1.0 if error > 0 else relax))
         drop = max(0.0, (previous[k] - state.mean_return[k]) / unit)
-        state.multipliers[k] = max(0.0, kp * error + state.integral[k] + kd * drop)
         state.holds[k] = error <= 0
+        if priority and not above_hold:
+            error, drop = min(error, 0.0), 0.0
+        state.integral[k] = max(0.0, state.integral[k] + ki * error * (1.0 if error > 0 else relax))
+        state.multipliers[k] = max(0.0, kp * error + state.integral[k] + kd * drop)
         above_hold = above_hold and bool(state.holds[k])

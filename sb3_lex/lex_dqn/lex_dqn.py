@@ -132,6 +132,10 @@ class LexDQN(BinnedDQN):
         constraints (0, the default: every episode does). While epsilon decays, the returns change with epsilon
         rather than with the policy: on Ant a health multiplier wound up in the first 10k steps and held the agent
         still for the rest of training (benchmarks/RESULTS.md)
+    :param lagrangian_priority: ``"lagrangian"``: whether a constraint below a violated one holds its multiplier
+        (it does not rise until every constraint above holds). False (default): every multiplier follows its own
+        constraint; with two violated at once, the first-order weights can raise a later objective with a small
+        base weight by more than the earlier one (on Ant, ``[HLT,5FWD,CST]``: benchmarks/RESULTS.md)
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -166,6 +170,7 @@ class LexDQN(BinnedDQN):
         lagrangian_forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
         lagrangian_greedy_episodes: float = 0.0,
         lagrangian_warmup_steps: int = 0,
+        lagrangian_priority: bool = False,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -210,7 +215,9 @@ class LexDQN(BinnedDQN):
             raise ValueError(
                 f"lagrangian_warmup_steps={lagrangian_warmup_steps!r} needs selection='lagrangian', got {selection!r}"
             )
-        _check_lagrangian_options(lagrangian_pid, lagrangian_relax, lagrangian_smoothing, lagrangian_forgetting)
+        _check_lagrangian_options(
+            lagrangian_pid, lagrangian_relax, lagrangian_smoothing, lagrangian_forgetting, lagrangian_priority, selection
+        )
         slacks = dict(
             slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
             lagrangian_tolerance=lagrangian_tolerance, lagrangian_absolute_tolerance=lagrangian_absolute_tolerance,
@@ -243,6 +250,7 @@ class LexDQN(BinnedDQN):
         self.lagrangian_forgetting = lagrangian_forgetting
         self.lagrangian_greedy_episodes = lagrangian_greedy_episodes
         self.lagrangian_warmup_steps = int(lagrangian_warmup_steps)
+        self.lagrangian_priority = lagrangian_priority
         # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
@@ -367,7 +375,7 @@ class LexDQN(BinnedDQN):
         state = self.lagrangian_state
         update_lagrangian(
             state, episode_return, self._tolerances, self._absolute_tolerances, self._noise_tolerances, self.lagrangian_pid,
-            self.lagrangian_relax, self.lagrangian_smoothing, self._forgettings,
+            self.lagrangian_relax, self.lagrangian_smoothing, self._forgettings, self.lagrangian_priority,
         )  # fmt: skip
         self._apply_objective_weights()
         weights = self.objective_weights()
@@ -530,7 +538,7 @@ class LexDQN(BinnedDQN):
 
 
 def _check_lagrangian_options(
-    pid: Sequence[float], relax: float, smoothing: float, forgetting: float | Sequence[float]
+    pid: Sequence[float], relax: float, smoothing: float, forgetting: float | Sequence[float], priority: bool, selection: str
 ) -> None:
     def is_number(value: Any) -> bool:
         return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
@@ -547,3 +555,7 @@ def _check_lagrangian_options(
         raise ValueError(
             f"lagrangian_forgetting must lie in [0, 1) (one number, or one per objective but the last), got {forgetting!r}"
         )
+    if not isinstance(priority, bool):
+        raise ValueError(f"lagrangian_priority must be True or False, got {priority!r}")
+    if priority and selection != "lagrangian":
+        raise ValueError(f"lagrangian_priority=True needs selection='lagrangian', got {selection!r}")
