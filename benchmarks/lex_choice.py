@@ -13,6 +13,7 @@ a single number; ``--configs`` picks rows by their number (1-based, in the print
     python benchmarks/lex_choice.py --seeds 0 1 2 3 4 5 6 7 8 9
     python benchmarks/lex_choice.py --configs 1 2 3 4 5 6 --workers 1   # the slack study alone
     python benchmarks/lex_choice.py --ant-steps 30000 --seeds 0          # Ant [5FWD,HLT,CST] preferred sets
+    python benchmarks/lex_choice.py --table ties --configs 13 14        # three objectives with exact ties
 """
 
 import argparse
@@ -27,7 +28,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_lex import BinnedDQN, LexDQN
-from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv, evaluate_lex_choice
+from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LEX_CHOICE_TABLE, LEX_TIES_TABLE, LexChoiceEnv, evaluate_lex_choice
 from sb3_lex.common.selection import preferred_set_sizes
 
 ORIGINAL_SLACK = dict(slack=0.01, absolute_slack=0.0, td_error_slack=0.0)
@@ -49,20 +50,27 @@ CONFIGS: dict[str, dict[str, Any] | None] = {
     "weighted + lagrangian, tolerance 0.01 + 1 sigma": dict(
         selection="lagrangian", lex_update="weighted", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0
     ),
+    "weighted + lagrangian, tolerance 0.01 + 1 sigma, priority": dict(
+        selection="lagrangian", lex_update="weighted", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0,
+        lagrangian_priority=True,
+    ),
     "BinnedDQN on the sum": None,
 }
+# --table: LexChoiceEnv's default table (2 objectives) or three objectives with exact ties
+TABLES = {"choice": LEX_CHOICE_TABLE, "ties": LEX_TIES_TABLE}
 
 
 class UpdateShares(BaseCallback):
     """Counts, over the whole run, the gradient steps that back-propagated each objective."""
 
     def _on_training_start(self) -> None:
-        self.trained = np.zeros(2)
+        self.n_objectives = getattr(self.model, "n_objectives", 2)
+        self.trained = np.zeros(self.n_objectives)
         self.steps = 0
 
     def _on_rollout_start(self) -> None:
-        losses = getattr(self.model, "objective_losses", np.zeros((0, 2)))
-        if losses.shape[-1] == 2:
+        losses = getattr(self.model, "objective_losses", np.zeros((0, self.n_objectives)))
+        if losses.shape[-1] == self.n_objectives:
             self.trained += (~np.isnan(losses)).sum(axis=0)
             self.steps += len(losses)
 
@@ -70,18 +78,18 @@ class UpdateShares(BaseCallback):
         return True
 
 
-def run(job: tuple[str, int, int]) -> dict[str, Any]:
-    name, seed, timesteps = job
+def run(job: tuple[str, int, int, str]) -> dict[str, Any]:
+    name, seed, timesteps, table_name = job
     th.set_num_threads(1)
-    options = CONFIGS[name]
+    options, table = CONFIGS[name], TABLES[table_name]
     if options is None:
-        model = BinnedDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS)
+        model = BinnedDQN("MlpPolicy", LexChoiceEnv(table=table), seed=seed, **LEX_CHOICE_HYPERPARAMS)
     else:
-        model = LexDQN("MlpPolicy", LexChoiceEnv(), seed=seed, **LEX_CHOICE_HYPERPARAMS, **options)
+        model = LexDQN("MlpPolicy", LexChoiceEnv(table=table), seed=seed, **LEX_CHOICE_HYPERPARAMS, **options)
     shares = UpdateShares()
     model.learn(timesteps, callback=shares)
     greedy = PreferredSetSizes(model) if options is not None else model
-    lexicographic, sums = evaluate_lex_choice(greedy)
+    lexicographic, sums = evaluate_lex_choice(greedy, table=table)
     trained = shares.trained / max(shares.steps, 1) if options is not None else np.full(2, np.nan)
     preferred = statistics.mean(greedy.sizes) if options is not None else math.nan
     return dict(
@@ -193,6 +201,7 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=5000)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--configs", type=int, nargs="+", default=None, help="row numbers (1-based); default: all")
+    parser.add_argument("--table", choices=sorted(TABLES), default="choice", help="the env's table (default: choice)")
     parser.add_argument("--ant-steps", type=int, default=None, help="instead: the Ant preferred sets after this many steps")
     args = parser.parse_args()
     if args.ant_steps is not None:
@@ -201,14 +210,18 @@ def main() -> None:
     names = list(CONFIGS)
     chosen = names if args.configs is None else [names[i - 1] for i in args.configs]
     # Seed by seed, so that an interrupted study still compares every configuration on the same seeds
-    jobs = [(name, seed, args.timesteps) for seed in args.seeds for name in chosen]
+    jobs = [(name, seed, args.timesteps, args.table) for seed in args.seeds for name in chosen]
     results = []
     with Pool(args.workers) as pool:
         for result in pool.imap(run, jobs):
             results.append(result)
             print(f"[{len(results)}/{len(jobs)}] {json.dumps(result)}", flush=True)
 
-    print(f"\n{len(args.seeds)} seeds, {args.timesteps} steps; optimum: objective sums (5.0, 3.0) per episode\n")
+    env = LexChoiceEnv(table=TABLES[args.table])
+    optimum = ", ".join(f"{v:g}" for v in env.table[env.lexicographic_bins[0]] * env.episode_length)
+    print(f"\n{len(args.seeds)} seeds, {args.timesteps} steps, table {args.table!r}"
+          f"; optimum: objective sums ({optimum}) per episode")
+    print()
     print("| agent | seeds finding the optimum (>95% of choices) | optimal choices | objective 1 | objective 2 "
           "| steps training obj. 1 | steps training obj. 2 | obj. 1 preferred bins |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|")
