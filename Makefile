@@ -5,7 +5,7 @@ PIP_INSTALL = python -m pip install -q -c constraints.txt
 
 # Set up and run the main job: a short real benchmark on Ant-v4 with the Ant recipe (zoo_hyperparams/, see
 # benchmarks/RESULTS.md): BinnedDQN on 5FWD+HLT+CST against LexDQN on [5FWD,HLT,CST] and [HLT,5FWD,CST], 2 seeds,
-# 300k steps each, 2 runs at a time (~1 h 45 min on 2 idle cores), each followed by its test phase, then the report with its
+# 300k steps each, 2 runs at a time (1-2 h on 2 idle cores), each followed by its test phase, then the report with its
 # plots in runs/main/report/ (sb3_lex/benchmark/grids/main.yml). Run it again to resume after a stop.
 main:
 	$(PIP_INSTALL) -e .

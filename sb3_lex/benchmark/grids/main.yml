@@ -1,5 +1,5 @@
 # The README's main job: a small real benchmark on Ant-v4 - BinnedDQN on the weighted sum 5FWD+HLT+CST against
-# LexDQN on two reward orders - about 1 h 45 min on 2 cores with two seeds (6 runs, 2 at a time):
+# LexDQN on two reward orders - 1-2 h on 2 cores with two seeds (6 runs, 2 at a time):
 #
 #   sb3-lex benchmark main --seeds 0-1 --workers 2 -o runs/main
 #
