@@ -76,6 +76,7 @@ def test_the_label_reads_the_defaults_the_algorithms_hand_over(monkeypatch):
         (dict(selection="sequential", bootstrap="per_objective"), "[SL-01] [PO] |"),
         (dict(selection="lagrangian"), "[LEX] [20S] [LT-5] [LAG] |"),
         (dict(selection="lagrangian", lagrangian_base_weights=[1, 0.2, 1]), "[LAG] [LB1,-2,1] |"),
+        (dict(selection="lagrangian", lagrangian_priority=True), "[LT-5] [LAG] [PRI] |"),
         (dict(batch_size=64), "[512,64]"),
         (dict(policy_kwargs=dict(net_arch=[512, 128])), "[512-128,128]"),
         (dict(policy_kwargs=dict(net_arch=[256, 256, 256])), "[256x3,128]"),
