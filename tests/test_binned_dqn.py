@@ -491,7 +491,7 @@ def test_learns_pendulum(one_thread):
     assert mean_return > -400
 
 
-@pytest.mark.parametrize("head", [{}, dict(dueling=True), dict(n_quantiles=8)])
+@pytest.mark.parametrize("head", [{}, dict(dueling=True), dict(n_quantiles=8), dict(residual_blocks=1, layer_norm=True)])
 def test_learns_identity_multi_discrete(one_thread, head):
     """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
     env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)

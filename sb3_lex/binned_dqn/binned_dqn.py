@@ -23,6 +23,7 @@ from sb3_lex.binned_dqn.policies import (
     DuelingHead,
     MlpPolicy,
     MultiInputPolicy,
+    ResidualBlock,
     action_bins,
 )
 from sb3_lex.common.wrappers import MultiDiscreteToBox
@@ -378,7 +379,7 @@ class BinnedDQN(OffPolicyAlgorithm):
             online, target = [self.q_net.features_extractor, *online], [self.q_net_target.features_extractor, *target]
             first = 0
         else:
-            linear_at = [i for i, module in enumerate(online) if isinstance(module, nn.Linear | DuelingHead)]
+            linear_at = [i for i, module in enumerate(online) if isinstance(module, nn.Linear | DuelingHead | ResidualBlock)]
             if self.reset_layers > len(linear_at):
                 raise ValueError(f"reset_layers={self.reset_layers} but the Q-network has {len(linear_at)} linear layers")
             first = linear_at[-self.reset_layers]

@@ -36,6 +36,35 @@ def action_bins(action_space: spaces.Space) -> np.ndarray:
     raise TypeError(f"Binned Q-networks need a Discrete or MultiDiscrete action space, got {action_space}")
 
 
+def check_trunk_options(
+    layer_norm: bool | str,
+    batch_norm: bool,
+    batch_norm_momentum: float,
+    renorm_warmup_steps: int,
+    residual_blocks: int,
+    residual_expansion: int,
+) -> None:
+    """Raise a ``ValueError`` naming the first bad option of a :class:`BinnedQNetwork`'s hidden layers."""
+    if not (isinstance(layer_norm, bool) or layer_norm == "first"):
+        raise ValueError(f"layer_norm must be True, False or 'first', got {layer_norm!r}")
+    if not isinstance(batch_norm, bool):
+        raise ValueError(f"batch_norm must be True or False, got {batch_norm!r}")
+    if batch_norm and layer_norm:
+        raise ValueError(f"batch_norm=True replaces the LayerNorms: pass layer_norm=False, got layer_norm={layer_norm!r}")
+    if isinstance(batch_norm_momentum, bool) or not (
+        isinstance(batch_norm_momentum, int | float) and 0.0 < batch_norm_momentum <= 1.0
+    ):
+        raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {batch_norm_momentum!r}")
+    if isinstance(renorm_warmup_steps, bool) or not isinstance(renorm_warmup_steps, int) or renorm_warmup_steps < 0:
+        raise ValueError(f"renorm_warmup_steps must be an int >= 0, got {renorm_warmup_steps!r}")
+    if isinstance(residual_blocks, bool) or not isinstance(residual_blocks, int) or residual_blocks < 0:
+        raise ValueError(f"residual_blocks must be an int >= 0, got {residual_blocks!r}")
+    if isinstance(residual_expansion, bool) or not isinstance(residual_expansion, int) or residual_expansion < 1:
+        raise ValueError(f"residual_expansion must be an int >= 1, got {residual_expansion!r}")
+    if residual_blocks and batch_norm:
+        raise ValueError(f"residual_blocks={residual_blocks} carry their own LayerNorms: not combined with batch_norm=True")
+
+
 class ResettableBatchRenorm1d(BatchRenorm1d):
     """sb3-contrib's ``BatchRenorm1d`` (CrossQ's normalisation) with ``reset_parameters()``, which a periodic reset calls."""
 
@@ -46,6 +75,31 @@ class ResettableBatchRenorm1d(BatchRenorm1d):
             self.ra_mean.zero_()
             self.ra_var.fill_(1.0)
             self.steps.zero_()
+
+
+class ResidualBlock(nn.Module):
+    """
+    SimBa's residual block (Lee et al., ICLR 2025): ``x + W2 relu(W1 LayerNorm(x))``, an inverted bottleneck whose
+    inner layer is ``expansion`` times wider than the residual stream. The skip path keeps the trunk's features
+    (and their gradients) intact while the block learns a correction.
+
+    :param width: size of the residual stream
+    :param expansion: inner width, as a multiple of ``width``
+    :param activation_fn: activation of the inner layer
+    :param bias: whether the linear layers (and the LayerNorm) learn an additive bias
+    """
+
+    def __init__(self, width: int, expansion: int = 4, activation_fn: type[nn.Module] = nn.ReLU, bias: bool = True) -> None:
+        super().__init__()
+        self.branch = nn.Sequential(
+            nn.LayerNorm(width, bias=bias),
+            nn.Linear(width, expansion * width, bias=bias),
+            activation_fn(),
+            nn.Linear(expansion * width, width, bias=bias),
+        )
+
+    def forward(self, features: th.Tensor) -> th.Tensor:
+        return features + self.branch(features)
 
 
 class DuelingHead(nn.Module):
@@ -110,6 +164,10 @@ class BinnedQNetwork(BasePolicy):
     :param batch_norm_momentum: the rate at which the running statistics follow the batches' (CrossQ's 0.01)
     :param renorm_warmup_steps: forward passes in training mode that normalise with the batch's statistics alone,
         before batch renormalisation corrects them towards the running ones (CrossQ's 100k)
+    :param residual_blocks: number of SimBa residual blocks (:class:`ResidualBlock`) after the hidden layers, on a
+        residual stream of the last hidden layer's width, followed by a LayerNorm before the output layer (SimBa's
+        post-norm); 0 (default): none. Not combined with ``batch_norm``
+    :param residual_expansion: inner width of each block, as a multiple of the stream's width (SimBa's 4)
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
@@ -132,24 +190,17 @@ class BinnedQNetwork(BasePolicy):
         batch_norm: bool = False,
         batch_norm_momentum: float = 0.01,
         renorm_warmup_steps: int = 100_000,
+        residual_blocks: int = 0,
+        residual_expansion: int = 4,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
-        if not isinstance(batch_norm, bool):
-            raise ValueError(f"batch_norm must be True or False, got {batch_norm!r}")
-        if batch_norm and layer_norm:
-            raise ValueError(f"batch_norm=True replaces the LayerNorms: pass layer_norm=False, got layer_norm={layer_norm!r}")
-        if isinstance(batch_norm_momentum, bool) or not (
-            isinstance(batch_norm_momentum, int | float) and 0.0 < batch_norm_momentum <= 1.0
-        ):
-            raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {batch_norm_momentum!r}")
-        if isinstance(renorm_warmup_steps, bool) or not isinstance(renorm_warmup_steps, int) or renorm_warmup_steps < 0:
-            raise ValueError(f"renorm_warmup_steps must be an int >= 0, got {renorm_warmup_steps!r}")
+        check_trunk_options(
+            layer_norm, batch_norm, batch_norm_momentum, renorm_warmup_steps, residual_blocks, residual_expansion
+        )
         if not isinstance(dueling, bool):
             raise ValueError(f"dueling must be True or False, got {dueling!r}")
-        if not (isinstance(layer_norm, bool) or layer_norm == "first"):
-            raise ValueError(f"layer_norm must be True, False or 'first', got {layer_norm!r}")
         if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
             raise ValueError(f"n_critics must be an int >= 1, got {n_critics!r}")
         if n_quantiles is not None:
@@ -184,6 +235,8 @@ class BinnedQNetwork(BasePolicy):
         self.batch_norm = batch_norm
         self.batch_norm_momentum = batch_norm_momentum
         self.renorm_warmup_steps = renorm_warmup_steps
+        self.residual_blocks = residual_blocks
+        self.residual_expansion = residual_expansion
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
         layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)) * (n_quantiles or 1))
@@ -207,15 +260,20 @@ class BinnedQNetwork(BasePolicy):
                 self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias,
                 pre_linear_modules=[batch_renorm],  # type: ignore[list-item]
             )  # fmt: skip
-        if not self.layer_norm:
+        if not self.layer_norm and not self.residual_blocks:
             return create_mlp(self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias)
         layers: list[nn.Module] = []
         for index, (in_dim, out_dim) in enumerate(zip([self.features_dim, *self.net_arch[:-1]], self.net_arch, strict=True)):
             layers.append(nn.Linear(in_dim, out_dim, bias=self.bias))
-            if index == 0 or self.layer_norm is True:
+            if self.layer_norm is True or (index == 0 and self.layer_norm == "first"):
                 layers.append(nn.LayerNorm(out_dim, bias=self.bias))
             layers.append(self.activation_fn())
-        layers.append(nn.Linear(self.net_arch[-1] if self.net_arch else self.features_dim, output_dim, bias=self.bias))
+        width = self.net_arch[-1] if self.net_arch else self.features_dim
+        if self.residual_blocks:
+            for _ in range(self.residual_blocks):
+                layers.append(ResidualBlock(width, self.residual_expansion, self.activation_fn, bias=self.bias))
+            layers.append(nn.LayerNorm(width, bias=self.bias))
+        layers.append(nn.Linear(width, output_dim, bias=self.bias))
         return layers
 
     @property
@@ -313,6 +371,8 @@ class BinnedQNetwork(BasePolicy):
                 batch_norm=self.batch_norm,
                 batch_norm_momentum=self.batch_norm_momentum,
                 renorm_warmup_steps=self.renorm_warmup_steps,
+                residual_blocks=self.residual_blocks,
+                residual_expansion=self.residual_expansion,
             )
         )
         return data
