@@ -1,5 +1,7 @@
+import itertools
 import math
 import warnings
+from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
@@ -8,6 +10,7 @@ import torch as th
 from gymnasium import spaces
 from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
@@ -47,6 +50,24 @@ def _concatenate(first: th.Tensor | dict[str, th.Tensor], second: th.Tensor | di
     if isinstance(first, dict):
         return {key: th.cat([first[key], second[key]]) for key in first}  # type: ignore[index]
     return th.cat([first, second])  # type: ignore[list-item]
+
+
+def _checked_bin_schedule(schedule: Sequence[tuple[int, int]] | None) -> list[tuple[int, int]] | None:
+    """:return: ``bin_schedule`` as a list of (step, bins) pairs, or a ``ValueError`` naming what is wrong with it"""
+    if schedule is None:
+        return None
+
+    def is_int(value: Any) -> bool:
+        return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+    stages = list(schedule) if isinstance(schedule, Sequence) and not isinstance(schedule, str) else None
+    if not stages or not all(isinstance(stage, Sequence) and len(stage) == 2 and all(map(is_int, stage)) for stage in stages):
+        raise ValueError(f"bin_schedule must be None or a non-empty list of (env step, bins) int pairs, got {schedule!r}")
+    steps, bins = [int(step) for step, _ in stages], [int(n) for _, n in stages]
+    rising = all(b > a for a, b in itertools.pairwise(steps)) and all(b > a for a, b in itertools.pairwise(bins))
+    if steps[0] != 0 or bins[0] < 2 or not rising:
+        raise ValueError(f"bin_schedule's steps must start at 0 and rise, its bins start at >= 2 and rise, got {schedule!r}")
+    return list(zip(steps, bins, strict=True))
 
 
 def wrap_box_env(env: GymEnv | str | None, n_bins: int | None) -> GymEnv | None:
@@ -131,6 +152,12 @@ class BinnedDQN(OffPolicyAlgorithm):
     :param reset_layers: how many of the Q-network's linear layers a reset re-initialises, counted from the output
         (1: the output layer; the LayerNorms between them too), or None (default): the whole network. The target
         network takes the new layers at once, and the optimizer forgets their moments
+    :param bin_schedule: coarse-to-fine bins (Growing Q-Networks: Seyde et al., 2024): ``[(step, bins), ...]``, from
+        env step ``step`` on, each dimension uses ``bins`` of its bins, evenly spaced with both ends (e.g.
+        ``[(0, 3), (50_000, 5), (100_000, 9)]`` on 9 bins: -1, 0, 1 first, then -1, -0.5, ..., 1, then all). The
+        greedy choice, the Double-DQN target and exploration keep to the bins in use; the output layer stays that of
+        all bins. Steps start at 0 and rise, bins rise to the action space's bins, and ``bins - 1`` must divide
+        ``n_bins - 1``. None (default): all bins from the start
     :param target_network: True (default): the Double-DQN target of a target network, copied every
         ``target_update_interval`` steps. False: CrossQ's update (Bhatt et al., ICLR 2024): no target network; the
         current and the next observations go through the Q-network in one batch (so that batch normalisation,
@@ -189,6 +216,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         reward_scale: float = 1.0,
         reset_interval: int = 0,
         reset_layers: int | None = None,
+        bin_schedule: Sequence[tuple[int, int]] | None = None,
         target_network: bool = True,
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
@@ -226,6 +254,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         ):
             raise ValueError(f"reset_layers must be None (the whole network) or an int >= 1, got {reset_layers!r}")
 
+        bin_schedule = _checked_bin_schedule(bin_schedule)
         if not isinstance(target_network, bool):
             raise ValueError(f"target_network must be True or False, got {target_network!r}")
         if not target_network and tau != 1.0:
@@ -272,6 +301,7 @@ class BinnedDQN(OffPolicyAlgorithm):
         self.reward_scale = reward_scale
         self.reset_interval = int(reset_interval)
         self.reset_layers = reset_layers
+        self.bin_schedule = bin_schedule
         self.target_network = target_network
         self.max_grad_norm = max_grad_norm
         self._n_resets = 0  # resets done so far: the schedule is num_timesteps-based, so it survives save/load
@@ -294,6 +324,7 @@ class BinnedDQN(OffPolicyAlgorithm):
                 warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()
         self._create_aliases()
+        self._apply_bin_schedule()
         # Copy running stats, see SB3 GH issue #996 (BatchNorm's running_*, BatchRenorm's ra_*)
         self.batch_norm_stats = get_parameters_by_name(self.q_net, ["running_", "ra_"])
         self.batch_norm_stats_target = get_parameters_by_name(self.q_net_target, ["running_", "ra_"])
@@ -359,6 +390,9 @@ class BinnedDQN(OffPolicyAlgorithm):
         if self.reset_interval and self.num_timesteps >= (self._n_resets + 1) * self.reset_interval:
             self.reset_q_net()
             self.logger.record("train/n_resets", self._n_resets)
+        if self._next_bin_step is not None and self.num_timesteps >= self._next_bin_step:
+            self._apply_bin_schedule()
+            self.logger.record("train/bin_stride", self._bin_stride)
 
         if self.exploration_schedule_type == "episodic":
             decays = max(0, self._finished_episodes - self.exploration_warmup_episodes)
@@ -392,6 +426,36 @@ class BinnedDQN(OffPolicyAlgorithm):
             for parameter in module.parameters():
                 optimizer_state.pop(parameter, None)
         self._n_resets += 1
+
+    def _apply_bin_schedule(self) -> None:
+        """Set the bins in use from ``bin_schedule`` at ``num_timesteps`` (so a loaded model is where it was)."""
+        self._bin_stride, self._next_bin_step = 1, None
+        self.bin_schedule = _checked_bin_schedule(self.bin_schedule)  # a loaded model's pairs come back as lists
+        if self.bin_schedule is None:
+            return
+        n_bins = self._bins_per_dimension
+        if not isinstance(self.action_space, spaces.MultiDiscrete) or np.any(n_bins != n_bins[0]):
+            raise ValueError(
+                f"bin_schedule needs a MultiDiscrete action space with equal bins per dimension, got {self.action_space}"
+            )
+        finest = int(n_bins[0])
+        last = self.bin_schedule[-1][1]
+        if last != finest or any((finest - 1) % (bins - 1) for _, bins in self.bin_schedule):
+            raise ValueError(
+                f"bin_schedule {self.bin_schedule} must end at the action space's {finest} bins, and bins - 1 must divide "
+                f"{finest - 1} at every stage"
+            )
+        bins = next(bins for step, bins in reversed(self.bin_schedule) if step <= self.num_timesteps)
+        self._bin_stride = (finest - 1) // (bins - 1)
+        self._next_bin_step = next((step for step, _ in self.bin_schedule if step > self.num_timesteps), None)
+        self.q_net.set_bin_stride(self._bin_stride)
+        self.q_net_target.set_bin_stride(self._bin_stride)
+
+    def _random_bins(self, shape: tuple[int, ...]) -> np.ndarray:
+        """:return: uniform random bins among those in use, of the given shape (``(..., D)``)"""
+        # floor(u * n) is uniform over 0..n-1 (and ~4x faster per step than randint with an array of highs)
+        in_use = (self._bins_per_dimension - 1) // self._bin_stride + 1
+        return (np.random.rand(*shape) * in_use).astype(np.int64) * self._bin_stride
 
     def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
         """
@@ -522,9 +586,7 @@ class BinnedDQN(OffPolicyAlgorithm):
             # Discrete: one dimension, so this is the same as whole-action exploration
             explore = np.random.rand(*action.shape) < self.exploration_rate
             if explore.any():
-                # floor(u * n) is uniform over 0..n-1 (and ~4x faster per step than randint with an array of highs)
-                random_bins = (np.random.rand(*action.shape) * self._bins_per_dimension).astype(action.dtype)
-                action = np.where(explore, random_bins, action)
+                action = np.where(explore, self._random_bins(action.shape).astype(action.dtype), action)
         elif not deterministic and np.random.rand() < self.exploration_rate:
             if self.policy.is_vectorized_observation(observation):
                 if isinstance(observation, dict):
@@ -534,11 +596,21 @@ class BinnedDQN(OffPolicyAlgorithm):
                 action = np.array([self.action_space.sample() for _ in range(n_batch)])
             else:
                 action = np.array(self.action_space.sample())
+            if self._bin_stride > 1:
+                action = self._random_bins(action.shape)
         elif not deterministic:
             action, state = self._noisy_greedy(observation, state, episode_start)
         else:
             action, state = self.policy.predict(observation, state, episode_start, deterministic)
         return action, state
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if self._bin_stride > 1 and self.num_timesteps < learning_starts:  # the warm-up's random actions, on bins in use
+            action = self._random_bins((n_envs, len(self._bins_per_dimension)))
+            return action, action
+        return super()._sample_action(learning_starts, action_noise, n_envs)
 
     def _behaviour_greedy(
         self,
@@ -557,9 +629,9 @@ class BinnedDQN(OffPolicyAlgorithm):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """:return: the greedy bins, moved by ``bin_noise_std`` Gaussian noise (rounded, clipped to the valid bins)"""
         action, state = self._behaviour_greedy(observation, state, episode_start)
-        if self.bin_noise_std > 0:
+        if self.bin_noise_std > 0:  # in bins in use: a greedy bin moves to another one in use
             shift = np.rint(np.random.standard_normal(action.shape) * self.bin_noise_std).astype(action.dtype)
-            action = np.clip(action + shift, 0, self._bins_per_dimension - 1).reshape(action.shape)
+            action = np.clip(action + shift * self._bin_stride, 0, self._bins_per_dimension - 1).reshape(action.shape)
         return action, state
 
     def learn(

@@ -250,6 +250,9 @@ class BinnedQNetwork(BasePolicy):
             self.invalid_bins = None
         else:
             self.register_buffer("invalid_bins", th.as_tensor(np.arange(self.n_bins)[None] >= bins[:, None]))
+        # The bins that the greedy choice never takes: the padding, and those out of use (set_bin_stride). Not saved:
+        # BinnedDQN sets it again from its bin_schedule
+        self.register_buffer("bin_mask", self.invalid_bins, persistent=False)
 
     def _make_mlp(self, output_dim: int) -> list[nn.Module]:
         if self.batch_norm:  # before every linear layer, as CrossQ's critic
@@ -275,6 +278,19 @@ class BinnedQNetwork(BasePolicy):
             layers.append(nn.LayerNorm(width, bias=self.bias))
         layers.append(nn.Linear(width, output_dim, bias=self.bias))
         return layers
+
+    def set_bin_stride(self, stride: int) -> None:
+        """
+        Let the Q-values offer every ``stride``-th bin only (bins 0, stride, 2 * stride, ...; 1: all of them): the
+        others are ``-inf``, as the padding is, so that the greedy choice and the Double-DQN target keep to a coarser
+        grid (BinnedDQN's ``bin_schedule``).
+
+        :param stride: an int >= 1
+        """
+        out_of_use = th.as_tensor(np.arange(self.n_bins) % stride != 0, device=self.device).expand(self.action_dims, -1)
+        if self.invalid_bins is not None:
+            out_of_use = out_of_use | self.invalid_bins
+        self.bin_mask = out_of_use if out_of_use.any() else None
 
     @property
     def q_shape(self) -> tuple[int, ...]:
@@ -312,8 +328,8 @@ class BinnedQNetwork(BasePolicy):
         if self.n_quantiles is not None:
             return output.view(-1, *self.q_shape, self.n_quantiles)
         values = output.view(-1, self.n_critics, *self.q_shape) if self.n_critics > 1 else output.view(-1, *self.q_shape)
-        if self.invalid_bins is not None:
-            values = values.masked_fill(self.invalid_bins, -th.inf)
+        if self.bin_mask is not None:
+            values = values.masked_fill(self.bin_mask, -th.inf)
         return values
 
     def q_values_from_heads(self, head_values: th.Tensor) -> th.Tensor:
@@ -331,8 +347,8 @@ class BinnedQNetwork(BasePolicy):
             # Quantile regression does not keep its outputs in order: sort before taking the lowest
             quantiles = quantiles.sort(dim=-1).values[..., : self.cvar_quantiles]
         q_values = quantiles.mean(dim=-1)
-        if self.invalid_bins is not None:
-            q_values = q_values.masked_fill(self.invalid_bins, -th.inf)
+        if self.bin_mask is not None:
+            q_values = q_values.masked_fill(self.bin_mask, -th.inf)
         return q_values
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
