@@ -593,11 +593,14 @@ class BinnedDQN(OffPolicyAlgorithm):
                     n_batch = observation[next(iter(observation.keys()))].shape[0]
                 else:
                     n_batch = observation.shape[0]
-                action = np.array([self.action_space.sample() for _ in range(n_batch)])
+                if self._bin_stride > 1:  # a coarse stage of bin_schedule: random bins among those in use
+                    action = self._random_bins((n_batch, *self.action_space.shape))
+                else:
+                    action = np.array([self.action_space.sample() for _ in range(n_batch)])
+            elif self._bin_stride > 1:
+                action = self._random_bins(self.action_space.shape)
             else:
                 action = np.array(self.action_space.sample())
-            if self._bin_stride > 1:
-                action = self._random_bins(action.shape)
         elif not deterministic:
             action, state = self._noisy_greedy(observation, state, episode_start)
         else:
