@@ -5,9 +5,9 @@
 # RewardComponentsCallback logs them (episode/<COMPONENT>, episode/obj<k>, rollout/ep_<COMPONENT>_mean), and its
 # `scalar_reward` says what the agent maximises ("env": the env's own reward; "sum": the weighted objectives).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R15": 7 bins, observation normalisation, 5-step returns,
-# per-dimension exploration decayed over the first 10% of the steps, LayerNorm, target copy every 1000 steps,
-# gamma 0.998), on the env's own reward
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R15-GB3-7": 7 bins, of which the first 50k steps use 3 (-1, 0, 1),
+# observation normalisation, 5-step returns, per-dimension exploration decayed over the first 10% of the steps,
+# LayerNorm, target copy every 1000 steps, gamma 0.998), on the env's own reward
 # (FWD + HLT + CST on Ant-v4), with 27-dim observations as in the original study.
 Ant-v4: &ant
   n_timesteps: !!float 1e6
@@ -33,6 +33,8 @@ Ant-v4: &ant
   exploration_fraction: 0.1
   exploration_final_eps: 0.05
   per_dimension_exploration: true
+  # Coarse to fine: 3 of the 7 bins first, all 7 from 50k steps on (steadier gait, no jumps over 3 seeds: RESULTS.md)
+  bin_schedule: [[0, 3], [50000, 7]]
   policy_kwargs:
     net_arch: [512, 128]
     layer_norm: true
