@@ -3,9 +3,9 @@
 # policy_kwargs, ...) is a LexDQN constructor argument. MultiObjectiveReward gives the objectives, highest
 # priority first (info["vector_reward"], reward_space); MultiDiscreteToBox bins the Box actions (inside it).
 
-# Ant: the recipe tuned in benchmarks/RESULTS.md ("R15": 7 bins, observation normalisation, 5-step returns,
-# per-dimension exploration decayed over the first 10% of the steps, LayerNorm, target copy every 1000 steps,
-# gamma 0.998), 27-dim observations as in the original study, and the return-level rule ("LAG5" in RESULTS.md):
+# Ant: the recipe tuned in benchmarks/RESULTS.md ("R15-GB3-7": 7 bins, of which the first 50k steps use 3,
+# observation normalisation, 5-step returns, per-dimension exploration decayed over the first 10% of the steps,
+# LayerNorm, target copy every 1000 steps, gamma 0.998), 27-dim observations as in the original study, and the return-level rule ("LAG5" in RESULTS.md):
 # on Ant the per-step rules stand still (FWD 22 and 10 at 300k steps), the lagrangian rule walks.
 # lagrangian_base_weights follow the objectives' order: [0.2, 1, 1] acts on FWD + HLT + CST while the constraints
 # hold (0.2 undoes the 5 of 5FWD); for [HLT,5FWD,CST] write [1, 0.2, 1].
@@ -32,6 +32,8 @@ Ant-v4: &ant
   exploration_fraction: 0.1
   exploration_final_eps: 0.05
   per_dimension_exploration: true
+  # Coarse to fine, as BinnedDQN's recipe: 3 of the 7 bins first, all 7 from 50k steps on
+  bin_schedule: [[0, 3], [50000, 7]]
   selection: lagrangian
   lex_update: weighted
   lagrangian_base_weights: [0.2, 1, 1]
