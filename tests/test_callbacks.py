@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 from tbparse import SummaryReader
 
@@ -14,6 +15,7 @@ from sb3_lex.common.callbacks import RewardComponentsCallback, RunRecordCallback
 from sb3_lex.common.checkpoints import ResumableCheckpointCallback, latest_checkpoint
 from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LexChoiceEnv
 from sb3_lex.common.naming import make_run_record
+from sb3_lex.common.wrappers import MultiDiscreteToBox
 from sb3_lex.evaluation import LexEvalCallback, make_test_env
 
 SPEC = "[2R0,R1]"  # objective 1 is twice component R0: the objective and the component sums differ
@@ -222,6 +224,36 @@ def test_the_default_best_model_of_a_lex_model_is_lexicographic(tmp_path, one_th
     resumed.init_callback(model)
     assert resumed.best_metric_value == pytest.approx((5.0, second.max()), rel=1e-5)
     assert isinstance(resumed.best_metric_value, tuple)
+
+
+def monitored_below_the_reward_wrapper(seed: int | None = None) -> DummyVecEnv:
+    """rl_zoo3's layout: Monitor on the env's own reward, then a reward wrapper (here: its negation) on top."""
+    negated = lambda: gym.wrappers.TransformReward(Monitor(gym.make("Pendulum-v1")), lambda r: -r)  # noqa: E731
+    env = DummyVecEnv([lambda: MultiDiscreteToBox(negated(), 3)])
+    if seed is not None:
+        env.seed(seed)
+    return env
+
+
+def test_the_default_best_model_of_a_scalar_model_follows_the_reward_it_learns_from(tmp_path, one_thread):
+    model = BinnedDQN("MlpPolicy", monitored_below_the_reward_wrapper(), learning_starts=50, seed=0)
+    callback = LexEvalCallback(monitored_below_the_reward_wrapper(3), n_eval_episodes=2, eval_freq=100,
+                               best_model_save_path=str(tmp_path), log_path=str(tmp_path), verbose=0)  # fmt: skip
+    model.learn(400, callback=callback)
+    assert callback.best_metric == "scalar_reward"
+    # the learned reward is the negated Monitor return: the metric is minus SB3's mean, so its best is SB3's worst
+    assert callback.last_metric_value == pytest.approx(-callback.last_mean_reward, rel=1e-5) and callback.last_metric_value > 0
+    evaluations = np.load(tmp_path / "evaluations.npz")
+    monitored = evaluations["results"].mean(axis=1)
+    assert len(monitored) == 4 and np.unique(monitored).size == 4
+    record = json.loads((tmp_path / "best_model.json").read_text())
+    assert record == {"metric": "scalar_reward", "value": pytest.approx(-monitored.min(), rel=1e-5),
+                      "num_timesteps": int(evaluations["timesteps"][monitored.argmin()])}  # fmt: skip
+    # a run resumed from a checkpoint keeps the metric its best model was chosen by
+    (tmp_path / "best_model.json").write_text(json.dumps({**record, "metric": "reward", "value": -1e9}))
+    resumed = LexEvalCallback(monitored_below_the_reward_wrapper(3), best_model_save_path=str(tmp_path), verbose=0)
+    resumed.init_callback(model)
+    assert (resumed.best_metric, resumed.best_metric_value) == ("reward", -1e9)
 
 
 def test_the_lexicographic_metric_needs_objectives(one_thread):

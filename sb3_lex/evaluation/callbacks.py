@@ -37,11 +37,15 @@ class LexEvalCallback(EvalCallback):
     (calls are counted from the model's step) and, with the checkpoint's resume state, on the same episodes.
 
     :param eval_env: the evaluation env
-    :param best_metric: ``"reward"`` (the mean return), ``"length"``, ``"obj<k>"`` (the mean sum of objective k),
-        a component's name (``"FWD"``), or ``"lexicographic"``: the objectives' means ``(obj1, ..., objK)`` compared
-        in order, a later objective deciding where the earlier ones tie exactly (a health reward at its maximum in
-        every episode: ``[HLT,5FWD,CST]`` would otherwise keep the first model that stands for 1000 steps). None:
-        ``"lexicographic"`` for a model with objectives (LexDQN), else ``"reward"``
+    :param best_metric: ``"scalar_reward"`` (the mean return of the reward the agent learns from: the scalar that
+        the evaluation env's ``step`` returns, after the reward wrappers, such as the weighted sum of
+        :class:`~sb3_lex.MultiObjectiveReward`), ``"reward"`` (SB3's mean return, ``eval/mean_reward``: Monitor's
+        episode return, which is the env's own reward where Monitor sits below the reward wrappers, as in rl_zoo3's
+        envs), ``"length"``, ``"obj<k>"`` (the mean sum of objective k), a component's name (``"FWD"``), or
+        ``"lexicographic"``: the objectives' means ``(obj1, ..., objK)`` compared in order, a later objective deciding
+        where the earlier ones tie exactly (a health reward at its maximum in every episode: ``[HLT,5FWD,CST]`` would
+        otherwise keep the first model that stands for 1000 steps). None: ``"lexicographic"`` for a model with
+        objectives (LexDQN), else ``"scalar_reward"``; a resumed run keeps the metric of its ``best_model.json``
     :param callback_on_new_best: called when the best metric improves
     :param callback_after_eval: called after every evaluation
     :param n_eval_episodes: episodes per evaluation
@@ -71,7 +75,8 @@ class LexEvalCallback(EvalCallback):
     ) -> None:
         if best_metric is not None and not isinstance(best_metric, str):
             raise ValueError(
-                f"best_metric must be 'reward', 'length', 'obj<k>', 'lexicographic' or a component's name, got {best_metric!r}"
+                f"best_metric must be 'scalar_reward', 'reward', 'length', 'obj<k>', 'lexicographic' or a component's "
+                f"name, got {best_metric!r}"
             )
         # The parent's best model follows the mean return: this class keeps its own, by best_metric
         super().__init__(
@@ -103,7 +108,9 @@ class LexEvalCallback(EvalCallback):
     def _init_callback(self) -> None:
         super()._init_callback()
         if self.best_metric is None:
-            self.best_metric = "lexicographic" if (getattr(self.model, "n_objectives", None) or 0) >= 1 else "reward"
+            self.best_metric = self._recorded_best_metric() or (
+                "lexicographic" if (getattr(self.model, "n_objectives", None) or 0) >= 1 else "scalar_reward"
+            )
         if self.lex_best_model_save_path is not None:
             os.makedirs(self.lex_best_model_save_path, exist_ok=True)
         if self.callback_on_new_best_metric is not None:
@@ -127,6 +134,13 @@ class LexEvalCallback(EvalCallback):
         from sb3_lex.common.checkpoints import restore_env_states
 
         restore_env_states(self.eval_env, state["eval_env"])
+
+    def _recorded_best_metric(self) -> str | None:
+        """The metric of a resumed run's ``best_model.json`` (a run started with another default keeps its own)."""
+        if self.lex_best_model_save_path is None or self.model.num_timesteps == 0:
+            return None
+        record_path = Path(self.lex_best_model_save_path) / BEST_MODEL_RECORD
+        return json.loads(record_path.read_text()).get("metric") if record_path.is_file() else None
 
     def _continue_earlier_evaluations(self) -> None:
         """A resumed run: keep the evaluations made before its checkpoint, and the best value so far."""
@@ -170,6 +184,8 @@ class LexEvalCallback(EvalCallback):
         if self.best_metric == "reward":
             return self.last_mean_reward
         key = self.best_metric
+        if key == "scalar_reward":
+            return float(np.mean([episode["reward"] for episode in self.last_episodes]))
         available = sorted(set().union(*self.last_episodes) - {"inactive"}) if self.last_episodes else []
         if key == "lexicographic":
             n_objectives = getattr(self.model, "n_objectives", None) or 0

@@ -439,7 +439,8 @@ class LexExperimentManager(ExperimentManager):
         rl_zoo3's callbacks, built from the package's: :class:`~sb3_lex.common.checkpoints.ResumableCheckpointCallback`
         (``--save-freq``; atomic files, with the VecNormalize statistics and, with ``--save-replay-buffer``, the
         replay buffer, so that ``-i`` continues from a checkpoint) and :class:`~sb3_lex.evaluation.callbacks.LexEvalCallback`
-        (``--eval-freq``; also the components, objectives and best model by the first objective for LexDQN).
+        (``--eval-freq``; also the components and objectives; the best model lexicographically for LexDQN, by the
+        scalar reward it learns from otherwise).
         """
         if self.show_progress:
             self.callbacks.append(ProgressBarCallback())
