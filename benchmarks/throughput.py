@@ -50,6 +50,7 @@ R15 = dict(
     target_update_interval=1000,
     per_dimension_exploration=True,
     policy_kwargs={"net_arch": [512, 128], "layer_norm": True},
+    bin_schedule=None,  # the recipe's coarse-to-fine bins came after R15
 )
 
 
