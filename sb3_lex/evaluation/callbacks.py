@@ -107,8 +107,10 @@ class LexEvalCallback(EvalCallback):
 
     def _init_callback(self) -> None:
         super()._init_callback()
+        # a resumed run's best_model.json: its metric (a run started with another default keeps its own) and value
+        record = self._best_model_record() if self.model.num_timesteps > 0 else None
         if self.best_metric is None:
-            self.best_metric = self._recorded_best_metric() or (
+            self.best_metric = (record or {}).get("metric") or (
                 "lexicographic" if (getattr(self.model, "n_objectives", None) or 0) >= 1 else "scalar_reward"
             )
         if self.lex_best_model_save_path is not None:
@@ -116,7 +118,7 @@ class LexEvalCallback(EvalCallback):
         if self.callback_on_new_best_metric is not None:
             self.callback_on_new_best_metric.init_callback(self.model)
         if self.model.num_timesteps > 0:
-            self._continue_earlier_evaluations()
+            self._continue_earlier_evaluations(record)
         # count calls from the model's step, as an uninterrupted run would have: evaluations fall on the same steps
         self.n_calls = self.model.num_timesteps // max(1, self.model.n_envs)
 
@@ -135,14 +137,13 @@ class LexEvalCallback(EvalCallback):
 
         restore_env_states(self.eval_env, state["eval_env"])
 
-    def _recorded_best_metric(self) -> str | None:
-        """The metric of a resumed run's ``best_model.json`` (a run started with another default keeps its own)."""
-        if self.lex_best_model_save_path is None or self.model.num_timesteps == 0:
+    def _best_model_record(self) -> dict[str, Any] | None:
+        if self.lex_best_model_save_path is None:
             return None
         record_path = Path(self.lex_best_model_save_path) / BEST_MODEL_RECORD
-        return json.loads(record_path.read_text()).get("metric") if record_path.is_file() else None
+        return json.loads(record_path.read_text()) if record_path.is_file() else None
 
-    def _continue_earlier_evaluations(self) -> None:
+    def _continue_earlier_evaluations(self, record: dict[str, Any] | None) -> None:
         """A resumed run: keep the evaluations made before its checkpoint, and the best value so far."""
         if self.log_path is not None and os.path.isfile(f"{self.log_path}.npz"):
             with np.load(f"{self.log_path}.npz") as earlier:
@@ -150,13 +151,9 @@ class LexEvalCallback(EvalCallback):
                 self.evaluations_timesteps = earlier["timesteps"][keep].tolist()
                 self.evaluations_results = earlier["results"][keep].tolist()
                 self.evaluations_length = earlier["ep_lengths"][keep].tolist()
-        if self.lex_best_model_save_path is not None:
-            record_path = Path(self.lex_best_model_save_path) / BEST_MODEL_RECORD
-            if record_path.is_file():
-                record = json.loads(record_path.read_text())
-                if record.get("metric") == self.best_metric:
-                    value = record["value"]
-                    self.best_metric_value = tuple(float(v) for v in value) if isinstance(value, list) else float(value)
+        if record is not None and record.get("metric") == self.best_metric:
+            value = record["value"]
+            self.best_metric_value = tuple(float(v) for v in value) if isinstance(value, list) else float(value)
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         """Called by ``evaluate_policy`` for every env at every step: sum the episodes it counts."""

@@ -5,7 +5,8 @@
 
 # Ant: the recipe tuned in benchmarks/RESULTS.md ("R15-GB3-7": 7 bins, of which the first 50k steps use 3,
 # observation normalisation, 5-step returns, per-dimension exploration decayed over the first 10% of the steps,
-# LayerNorm, target copy every 1000 steps, gamma 0.998), 27-dim observations as in the original study, and the return-level rule ("LAG5" in RESULTS.md):
+# LayerNorm, target copy every 1000 steps, gamma 0.998), 27-dim observations as in the original study, and the
+# return-level rule ("LAG5" in RESULTS.md):
 # on Ant the per-step rules stand still (FWD 22 and 10 at 300k steps), the lagrangian rule walks.
 # lagrangian_base_weights follow the objectives' order: [0.2, 1, 1] acts on FWD + HLT + CST while the constraints
 # hold (0.2 undoes the 5 of 5FWD); for [HLT,5FWD,CST] write [1, 0.2, 1].
