@@ -8,9 +8,9 @@ A label reads ``<env> <model tags> | <reward tags> <size tag>``, e.g.
 - model tags: ``[BIN]`` (BinnedDQN) or ``[LEX]`` (LexDQN) (another algorithm: its name in capitals), ``[EP]``
   (target network copied at episode end), ``[EPS]`` (episodic epsilon decay), ``[<N>S]`` (N bins per dimension,
   when ``n_bins`` is given), ``[NOB]`` (no bias), and for LexDQN ``[LT-5]`` (threshold update rule, loss threshold
-  0.5), ``[SL-01]`` (slack 0.01, always shown), ``[INT]`` (intersection selection) and ``[PO]`` (per-objective
-  bootstrap), or ``[LAG]`` for the return-level rule (``selection="lagrangian"``, no slack tags), with
-  ``[LB-2,1,1]`` for base weights that are not all 1 and ``[PRI]`` for ``lagrangian_priority``. A number below 1 is written
+  0.5), ``[SL-01]`` (slack 0.01, always shown), ``[INT]`` (intersection
+  selection), or ``[LAG]`` for the return-level rule (``selection="lagrangian"``, no slack tags), with
+  ``[LB-2,1,1]`` for base weights that are not all 1 (``lagrangian_kwargs``). A number below 1 is written
   as the study did, ``-`` for ``0.`` (0.5: ``-5``, 0.01: ``-01``); 1 or more as it is (``LT1.5``); a per-objective
   slack lists its values (``[SL-01,-1]``); LexDQN's other tolerances are tagged when not 0: ``[AS<x>]``
   (``absolute_slack``) and ``[TS<x>]`` (``td_error_slack``, 1 by default: ``[TS1]``);
@@ -158,11 +158,9 @@ def model_tags(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
         if params["selection"] == "lagrangian":
             # the return-level rule: no per-step slack; its base weights when they are not all 1
             tags.append("LAG")
-            base = params.get("lagrangian_base_weights", 1.0)
+            base = (params.get("lagrangian_kwargs") or {}).get("base_weights", 1.0)
             if any(float(b) != 1.0 for b in (base if isinstance(base, list | tuple) else [base])):
                 tags.append("LB" + _numbers_tag(base))
-            if params.get("lagrangian_priority"):
-                tags.append("PRI")
             return tags
         tags.append("SL" + _numbers_tag(params["slack"]))
         # the other two tolerances of the preferred sets, tagged when they are used
@@ -172,8 +170,6 @@ def model_tags(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
             tags.append("TS" + _numbers_tag(params["td_error_slack"]))
         if params["selection"] == "intersection":
             tags.append("INT")
-        if params.get("bootstrap") == "per_objective":
-            tags.append("PO")
     return tags
 
 

@@ -1,6 +1,5 @@
 import math
 import warnings
-from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -14,19 +13,8 @@ from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
 from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
-from sb3_lex.common.selection import SlackSpec, per_objective_slacks, preferred_set_sizes
-from sb3_lex.lex_dqn.lagrangian import (
-    DEFAULT_ABSOLUTE_TOLERANCE,
-    DEFAULT_FORGETTING,
-    DEFAULT_NOISE_TOLERANCE,
-    DEFAULT_PID,
-    DEFAULT_RELAX,
-    DEFAULT_SMOOTHING,
-    DEFAULT_TOLERANCE,
-    LagrangianState,
-    first_order_weights,
-    update_lagrangian,
-)
+from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
+from sb3_lex.common.selection import SlackSpec, preferred_set_sizes
 from sb3_lex.lex_dqn.policies import (
     DEFAULT_ABSOLUTE_SLACK,
     DEFAULT_SLACK,
@@ -100,42 +88,9 @@ class LexDQN(BinnedDQN):
         (default): every episode is lexicographic. The lexicographic choice can stay where the first objective's
         one-step gains are below its slack (an Ant that stands); these episodes give every head the data of the
         scalar trade-off. Greedy evaluation (``deterministic=True``) is always lexicographic
-    :param lagrangian_base_weights: ``"lagrangian"``: the base weights ``beta`` (one number for all, or K), >= 0,
-        on the objectives as weighted in the reward spec; the agent acts on ``sum_k beta_k Q_k`` while every
-        constraint holds, and a constraint's multiplier ``mu_k`` adds ``mu_k * sum_{j>k} beta_j`` to its weight
-    :param lagrangian_tolerance: ``"lagrangian"``: relative tolerance of each constraint, a fraction of
-        ``|Jhat_k|``: one number >= 0 for all, or a list with one per objective but the last
-    :param lagrangian_absolute_tolerance: ``"lagrangian"``: absolute tolerance, in units of the objective's
-        returns, like ``lagrangian_tolerance``; the two add up
-    :param lagrangian_noise_tolerance: ``"lagrangian"``: tolerance in standard errors of the smoothed return
-        (estimated from the episodes' spread), like ``lagrangian_tolerance``; it keeps a noisy objective's tracked
-        best, which lies above its mean, from making its constraint unsatisfiable
-    :param lagrangian_pid: ``"lagrangian"``: the multipliers' PID gains ``(kp, ki, kd)`` on the violation in
-        units of the objective's smoothed absolute return
-    :param lagrangian_relax: ``"lagrangian"``: in (0, 1], how much slower the integral falls while a constraint
-        holds than it rises while violated (1: plain PID); below 1 it damps the flipping of a greedy policy
-    :param lagrangian_smoothing: ``"lagrangian"``: in [0, 1), the weight of the past in the moving average of
-        the episode returns (about ``1 / (1 - smoothing)`` episodes; that many episodes pass before the
-        multipliers move)
-    :param lagrangian_forgetting: ``"lagrangian"``: in [0, 1), the share of the gap to a lower smoothed return
-        that the tracked best ``Jhat_k`` gives up per episode. 0 (default): the exact best, a fixed bound;
-        above 0, a best not reached again is given up slowly (learners whose returns peak and settle: Ant). One
-        number for all, or a list with one per objective but the last (e.g. ``[0, 0.01]`` on ``[HLT,5FWD,CST]``:
-        a health that the agent reached stays the bound, while a peak of forward progress is given up slowly)
-    :param lagrangian_greedy_episodes: ``"lagrangian"``: share, in [0, 1), of training episodes (drawn per env at
-        each episode start, once ``learning_starts`` has passed) that act greedily, without epsilon or
-        ``bin_noise_std``, and then only these episodes' returns feed the constraints: ``J_k`` measures the greedy
-        policy that evaluation sees, not its exploratory version (on Ant, a greedy gait can bounce out of the
-        healthy range while the exploratory one does not). They are still stored and trained on. 0 (default):
-        every training episode feeds the constraints
-    :param lagrangian_warmup_steps: ``"lagrangian"``: episodes that end before this many env steps do not feed the
-        constraints (0, the default: every episode does). While epsilon decays, the returns change with epsilon
-        rather than with the policy: on Ant a health multiplier wound up in the first 10k steps and held the agent
-        still for the rest of training (benchmarks/RESULTS.md)
-    :param lagrangian_priority: ``"lagrangian"``: whether a constraint below a violated one holds its multiplier
-        (it does not rise until every constraint above holds). False (default): every multiplier follows its own
-        constraint; with two violated at once, the first-order weights can raise a later objective with a small
-        base weight by more than the earlier one (on Ant, ``[HLT,5FWD,CST]``: benchmarks/RESULTS.md)
+    :param lagrangian_kwargs: ``"lagrangian"``: the rule's options (:class:`~sb3_lex.common.lagrangian.LagrangianSettings`:
+        ``base_weights``, ``tolerance``, ``absolute_tolerance``, ``noise_tolerance``, ``pid``, ``relax``,
+        ``smoothing``, ``forgetting``, ``warmup_steps``); None: its defaults
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 
@@ -160,17 +115,7 @@ class LexDQN(BinnedDQN):
         td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
         bootstrap: str = "lexicographic",
         scalarised_exploration: float = 0.0,
-        lagrangian_base_weights: float | Sequence[float] = 1.0,
-        lagrangian_tolerance: SlackSpec = DEFAULT_TOLERANCE,
-        lagrangian_absolute_tolerance: SlackSpec = DEFAULT_ABSOLUTE_TOLERANCE,
-        lagrangian_noise_tolerance: SlackSpec = DEFAULT_NOISE_TOLERANCE,
-        lagrangian_pid: Sequence[float] = DEFAULT_PID,
-        lagrangian_relax: float = DEFAULT_RELAX,
-        lagrangian_smoothing: float = DEFAULT_SMOOTHING,
-        lagrangian_forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
-        lagrangian_greedy_episodes: float = 0.0,
-        lagrangian_warmup_steps: int = 0,
-        lagrangian_priority: bool = False,
+        lagrangian_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -199,29 +144,11 @@ class LexDQN(BinnedDQN):
             isinstance(scalarised_exploration, int | float) and 0.0 <= scalarised_exploration <= 1.0
         ):
             raise ValueError(f"scalarised_exploration must be a share in [0, 1], got {scalarised_exploration!r}")
-        if isinstance(lagrangian_greedy_episodes, bool) or not (
-            isinstance(lagrangian_greedy_episodes, int | float) and 0.0 <= lagrangian_greedy_episodes < 1.0
-        ):
-            raise ValueError(f"lagrangian_greedy_episodes must be a share in [0, 1), got {lagrangian_greedy_episodes!r}")
-        if lagrangian_greedy_episodes > 0 and selection != "lagrangian":
-            raise ValueError(
-                f"lagrangian_greedy_episodes={lagrangian_greedy_episodes!r} needs selection='lagrangian', got {selection!r}"
-            )
-        if isinstance(lagrangian_warmup_steps, bool) or not (
-            isinstance(lagrangian_warmup_steps, int | np.integer) and lagrangian_warmup_steps >= 0
-        ):
-            raise ValueError(f"lagrangian_warmup_steps must be an int >= 0 (env steps), got {lagrangian_warmup_steps!r}")
-        if lagrangian_warmup_steps > 0 and selection != "lagrangian":
-            raise ValueError(
-                f"lagrangian_warmup_steps={lagrangian_warmup_steps!r} needs selection='lagrangian', got {selection!r}"
-            )
-        _check_lagrangian_options(
-            lagrangian_pid, lagrangian_relax, lagrangian_smoothing, lagrangian_forgetting, lagrangian_priority, selection
-        )
+        settings = LagrangianSettings.from_kwargs(lagrangian_kwargs)
+        if lagrangian_kwargs and selection != "lagrangian":
+            raise ValueError(f"lagrangian_kwargs={lagrangian_kwargs!r} needs selection='lagrangian', got {selection!r}")
         slacks = dict(
             slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
-            lagrangian_tolerance=lagrangian_tolerance, lagrangian_absolute_tolerance=lagrangian_absolute_tolerance,
-            lagrangian_noise_tolerance=lagrangian_noise_tolerance, lagrangian_base_weights=lagrangian_base_weights,
         )  # fmt: skip
         for name, value in slacks.items():
             # The count per objective is checked once K is known (_setup_model); the values here
@@ -240,19 +167,10 @@ class LexDQN(BinnedDQN):
         self.td_error_decay = td_error_decay
         self.bootstrap = bootstrap
         self.scalarised_exploration = scalarised_exploration
-        self.lagrangian_base_weights = lagrangian_base_weights
-        self.lagrangian_tolerance = lagrangian_tolerance
-        self.lagrangian_absolute_tolerance = lagrangian_absolute_tolerance
-        self.lagrangian_noise_tolerance = lagrangian_noise_tolerance
-        self.lagrangian_pid = tuple(float(g) for g in lagrangian_pid)
-        self.lagrangian_relax = lagrangian_relax
-        self.lagrangian_smoothing = lagrangian_smoothing
-        self.lagrangian_forgetting = lagrangian_forgetting
-        self.lagrangian_greedy_episodes = lagrangian_greedy_episodes
-        self.lagrangian_warmup_steps = int(lagrangian_warmup_steps)
-        self.lagrangian_priority = lagrangian_priority
+        self.lagrangian_kwargs = settings.as_kwargs() if selection == "lagrangian" else None
         # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
+        self.lagrangian: LagrangianRule | None = None
         # Per gradient step of the last train() call: each objective's loss, NaN where it was not back-propagated
         self.objective_losses = np.zeros((0, 0), dtype=np.float32)
         if _init_setup_model:
@@ -313,40 +231,24 @@ class LexDQN(BinnedDQN):
             self._setup_lagrangian()
 
     def _setup_lagrangian(self) -> None:
-        k = self.n_objectives
-        self._tolerances = per_objective_slacks("lagrangian_tolerance", self.lagrangian_tolerance, k, "sequential")
-        self._absolute_tolerances = per_objective_slacks(
-            "lagrangian_absolute_tolerance", self.lagrangian_absolute_tolerance, k, "sequential"
-        )
-        self._noise_tolerances = per_objective_slacks(
-            "lagrangian_noise_tolerance", self.lagrangian_noise_tolerance, k, "sequential"
-        )
-        self._forgettings = per_objective_slacks("lagrangian_forgetting", self.lagrangian_forgetting, k, "sequential")
-        base = self.lagrangian_base_weights
-        if isinstance(base, list | tuple) and len(base) != k:
-            raise ValueError(f"lagrangian_base_weights has {len(base)} values, but there are {k} objectives: got {list(base)}")
-        self._base_weights = np.broadcast_to(np.asarray(base, dtype=np.float64), (k,)).copy()
-        if not self._base_weights.sum() > 0:
-            raise ValueError(f"lagrangian_base_weights must not all be 0, got {base!r}")
-        if self.lagrangian_state is None:
-            self.lagrangian_state = LagrangianState(k)
-        elif self.lagrangian_state.n_objectives != k:
-            raise ValueError(f"the saved multipliers are for {self.lagrangian_state.n_objectives} objectives, not {k}")
+        settings = LagrangianSettings.from_kwargs(self.lagrangian_kwargs)
+        self.lagrangian = LagrangianRule(settings, self.n_objectives, self.lagrangian_state)
+        self.lagrangian_state = self.lagrangian.state
         # Each env's return vector of its running episode
-        self._episode_vector_returns = np.zeros((self.n_envs, k))
+        self._episode_vector_returns = np.zeros((self.n_envs, self.n_objectives))
         self._apply_objective_weights()
 
     def objective_weights(self) -> np.ndarray:
         """:return: the weights ``w`` that the ``"lagrangian"`` selection acts on now, ``(K,)``"""
-        if self.lagrangian_state is None:
+        if self.lagrangian is None:
             raise ValueError(f"objective_weights() needs selection='lagrangian', got selection={self.selection!r}")
-        return first_order_weights(self._base_weights, self.lagrangian_state.multipliers)
+        return self.lagrangian.weights()
 
     def lagrangian_bounds(self) -> np.ndarray:
         """:return: each constraint's bound ``Jhat_k - tol_k`` now, ``(K,)`` (NaN: the last objective; before the warm-up)"""
-        if self.lagrangian_state is None:
+        if self.lagrangian is None:
             raise ValueError(f"lagrangian_bounds() needs selection='lagrangian', got selection={self.selection!r}")
-        return self.lagrangian_state.bounds(self._tolerances, self._absolute_tolerances, self._noise_tolerances)
+        return self.lagrangian.bounds()
 
     def _apply_objective_weights(self) -> None:
         weights = th.as_tensor(self.objective_weights(), dtype=th.float32, device=self.device)
@@ -362,32 +264,14 @@ class LexDQN(BinnedDQN):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        if self.lagrangian_state is not None:
+        if self.lagrangian is not None:
             self._episode_vector_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
-            warm = self.num_timesteps >= self.lagrangian_warmup_steps
             for env_index in np.flatnonzero(dones):
-                if warm and (self.lagrangian_greedy_episodes == 0 or self._greedy_envs[env_index]):
-                    self._update_lagrangian(self._episode_vector_returns[env_index])
+                if self.lagrangian.end_episode(self._episode_vector_returns[env_index], self.num_timesteps):
+                    self._apply_objective_weights()
+                    self.lagrangian.record(self.logger)
                 self._episode_vector_returns[env_index] = 0.0
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-
-    def _update_lagrangian(self, episode_return: np.ndarray) -> None:
-        state = self.lagrangian_state
-        update_lagrangian(
-            state, episode_return, self._tolerances, self._absolute_tolerances, self._noise_tolerances, self.lagrangian_pid,
-            self.lagrangian_relax, self.lagrangian_smoothing, self._forgettings, self.lagrangian_priority,
-        )  # fmt: skip
-        self._apply_objective_weights()
-        weights = self.objective_weights()
-        bounds = self.lagrangian_bounds()
-        for k in range(self.n_objectives):
-            self.logger.record(f"rollout/weight_obj{k + 1}", float(weights[k]))
-            self.logger.record(f"rollout/return_obj{k + 1}", float(state.mean_return[k]))
-            if k < self.n_objectives - 1 and not np.isnan(bounds[k]):
-                self.logger.record(f"train/lagrange_obj{k + 1}", float(state.multipliers[k]))
-                self.logger.record(f"rollout/bound_obj{k + 1}", float(bounds[k]))
-                # >= 0 while the constraint holds
-                self.logger.record(f"rollout/constraint_obj{k + 1}", float(state.mean_return[k] - bounds[k]))
 
     def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
         if self.bootstrap == "lexicographic":
@@ -467,7 +351,7 @@ class LexDQN(BinnedDQN):
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if resets:
             self._draw_episode_modes(np.ones(self.n_envs, dtype=bool))
-            if self.lagrangian_state is not None:
+            if self.lagrangian is not None:
                 self._episode_vector_returns[:] = 0.0
         return result
 
@@ -478,10 +362,6 @@ class LexDQN(BinnedDQN):
         elif starting.any():
             self._scalarised_envs[starting] = np.random.rand(int(starting.sum())) < self.scalarised_exploration
         # Before learning_starts the actions are random whatever the draw: such an episode measures nothing
-        if self.lagrangian_greedy_episodes == 0 or self.num_timesteps < self.learning_starts:
-            self._greedy_envs[starting] = False
-        elif starting.any():
-            self._greedy_envs[starting] = np.random.rand(int(starting.sum())) < self.lagrangian_greedy_episodes
 
     def _on_episodes_end(self, ended: np.ndarray) -> None:
         self._draw_episode_modes(ended)
@@ -536,26 +416,3 @@ class LexDQN(BinnedDQN):
                 self.logger.record_mean(f"rollout/preferred_bins_obj{k}", size)
         return actions
 
-
-def _check_lagrangian_options(
-    pid: Sequence[float], relax: float, smoothing: float, forgetting: float | Sequence[float], priority: bool, selection: str
-) -> None:
-    def is_number(value: Any) -> bool:
-        return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-    if isinstance(pid, str) or not isinstance(pid, Sequence) or len(pid) != 3 or not all(is_number(g) and g >= 0 for g in pid):
-        raise ValueError(f"lagrangian_pid must be three finite gains >= 0 (kp, ki, kd), got {pid!r}")
-    if not (is_number(relax) and 0.0 < relax <= 1.0):
-        raise ValueError(f"lagrangian_relax must lie in (0, 1], got {relax!r}")
-    if not (is_number(smoothing) and 0.0 <= smoothing < 1.0):
-        raise ValueError(f"lagrangian_smoothing must lie in [0, 1), got {smoothing!r}")
-    # The count per objective is checked once K is known (_setup_lagrangian); the values here
-    shares = list(forgetting) if isinstance(forgetting, list | tuple) else [forgetting]
-    if not all(is_number(share) and 0.0 <= share < 1.0 for share in shares):
-        raise ValueError(
-            f"lagrangian_forgetting must lie in [0, 1) (one number, or one per objective but the last), got {forgetting!r}"
-        )
-    if not isinstance(priority, bool):
-        raise ValueError(f"lagrangian_priority must be True or False, got {priority!r}")
-    if priority and selection != "lagrangian":
-        raise ValueError(f"lagrangian_priority=True needs selection='lagrangian', got {selection!r}")

@@ -8,8 +8,8 @@
 # LayerNorm, target copy every 1000 steps, gamma 0.998), 27-dim observations as in the original study, and the
 # return-level rule ("LAG5" in RESULTS.md):
 # on Ant the per-step rules stand still (FWD 22 and 10 at 300k steps), the lagrangian rule walks.
-# lagrangian_base_weights follow the objectives' order: [0.2, 1, 1] acts on FWD + HLT + CST while the constraints
-# hold (0.2 undoes the 5 of 5FWD); for [HLT,5FWD,CST] write [1, 0.2, 1].
+# lagrangian_kwargs' base_weights follow the objectives' order: [0.2, 1, 1] acts on FWD + HLT + CST while the
+# constraints hold (0.2 undoes the 5 of 5FWD); for [HLT,5FWD,CST] write [1, 0.2, 1].
 Ant-v4: &ant
   n_timesteps: !!float 1e6
   policy: MlpPolicy
@@ -37,15 +37,16 @@ Ant-v4: &ant
   bin_schedule: [[0, 3], [50000, 7]]
   selection: lagrangian
   lex_update: weighted
-  lagrangian_base_weights: [0.2, 1, 1]
-  lagrangian_forgetting: 0.01
-  lagrangian_relax: 0.1
   # The per-objective losses at a tenth beside the weighted one, and no constraint fed by the first 30k steps'
   # (exploration's) returns: [5FWD,HLT,CST] meets its bars over three seeds so ("LAG5-f-c.1-W30k" in RESULTS.md:
   # FWD 586, 959 steps, CST -313 against the scalar agent's 254 and -491). [HLT,5FWD,CST] did better without them
-  # (the main grid sets them back for that order).
+  # (the study grid sets them back for that order).
   objective_loss_weight: 0.1
-  lagrangian_warmup_steps: 30000
+  lagrangian_kwargs: &ant_lagrangian
+    base_weights: [0.2, 1, 1]
+    forgetting: 0.01
+    relax: 0.1
+    warmup_steps: 30000
   policy_kwargs:
     net_arch: [512, 128]
     layer_norm: true
@@ -59,7 +60,9 @@ Ant-v5:
 # Other MuJoCo locomotion envs: the Ant recipe, as a starting point (not tuned)
 HalfCheetah-v5: &cheetah
   <<: *ant
-  lagrangian_base_weights: 1.0
+  lagrangian_kwargs:
+    <<: *ant_lagrangian
+    base_weights: 1.0
   env_wrapper:
     - sb3_lex.MultiObjectiveReward:
         objectives: "[FWD,CST]"
@@ -69,7 +72,9 @@ HalfCheetah-v4: *cheetah
 
 Hopper-v5: &hopper
   <<: *ant
-  lagrangian_base_weights: 1.0
+  lagrangian_kwargs:
+    <<: *ant_lagrangian
+    base_weights: 1.0
   env_wrapper:
     - sb3_lex.MultiObjectiveReward:
         objectives: "[FWD,HLT,CST]"

@@ -1,0 +1,320 @@
+"""
+The return-level rule of lexicographic priority, shared by LexDQN (``selection="lagrangian"``) and
+LexSAC: Lagrange multipliers on the
+constraints ``J_k >= Jhat_k - tol_k`` for every objective but the last, turned into the weights of a scalarisation
+that the agent acts on greedily.
+
+- ``J_k``: objective k's return per training episode, smoothed (an exponential moving average over episodes).
+- ``Jhat_k``: the best that objective k is known to reach under the constraints above it: the highest ``J_k``
+  seen while every constraint ``j < k`` held. A tracked best rather than a value head, because a head's estimate
+  of objective k's optimum is an estimate of a policy that may not be learnable (on Ant, forward progress alone
+  flails: benchmarks/RESULTS.md), while the tracked best is a return that the agent's own policy reached.
+- ``tol_k = relative_k * |Jhat_k| + absolute_k + noise_k * sigma_k``, ``sigma_k`` the standard error of the
+  smoothed return (from the episodes' spread): a best of a noisy average lies above its mean, and without this
+  term a noisy objective's constraint would never hold.
+- With ``forgetting > 0``, a best not reached again decays towards the current ``J_k`` (a share of the gap per
+  episode). A learner's returns are not stationary: on Ant, forward progress peaks in a phase whose health the
+  agent does not keep, and an exact best then holds a constraint violated for the rest of training, whose
+  multiplier winds up (benchmarks/RESULTS.md). The constraint then keeps ``J_k`` from falling fast, while a best
+  that the agent cannot return to is given up slowly.
+- The multipliers follow a PID controller on the normalised violation (Stooke, Achiam and Abbeel, ICML 2020):
+  ``e_k = (Jhat_k - tol_k - J_k) / scale_k`` (``scale_k`` the smoothed ``|return|`` of objective k, or the spread
+  of its episode returns when larger), the integral
+  clamped at 0, the derivative one-sided (a falling ``J_k`` raises the multiplier). A greedy policy on a weighted
+  sum is deterministic, so plain dual ascent would flip it around the switching weight: the integral falls
+  ``relax`` times slower than it rises, which keeps the multiplier above the switch once a violation put it there.
+- The weights are Skalse et al.'s first-order weights (IJCAI 2022): ``w_k = beta_k + mu_k * sum_{j>k} beta_j``
+  with base weights ``beta`` (``lagrangian_kwargs=dict(base_weights=...)``): with every constraint slack the agent acts on
+  the base scalarisation, and a multiplier of 1 makes objective k count as much again as all the later ones.
+
+The state is plain numpy (saved with the model), and :func:`update_lagrangian` is a pure function of it.
+:class:`LagrangianSettings` holds the rule's options (an algorithm's ``lagrangian_kwargs``, checked here once) and
+:class:`LagrangianRule` the settings, the state and what an algorithm asks of them: the weights to act on, an
+episode's return folded in, and the values to log.
+"""
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.logger import Logger
+
+from sb3_lex.common.checks import check_int, check_number, check_numbers
+from sb3_lex.common.selection import per_objective_slacks
+
+#: Defaults of the rule's options (benchmarks/lex_choice.py and the Ant study of benchmarks/RESULTS.md)
+DEFAULT_TOLERANCE = 0.05
+DEFAULT_ABSOLUTE_TOLERANCE = 0.0
+DEFAULT_PID = (0.5, 0.05, 0.5)
+DEFAULT_RELAX = 0.01
+DEFAULT_SMOOTHING = 0.9
+DEFAULT_NOISE_TOLERANCE = 2.0
+DEFAULT_FORGETTING = 0.0
+
+
+@dataclass
+class LagrangianState:
+    """
+    The multipliers and return estimates of the ``"lagrangian"`` selection, one entry per objective (the last
+    objective's constraint entries stay unused).
+    """
+
+    n_objectives: int
+    episodes: int = 0
+    mean_return: np.ndarray = field(init=False)  # J_k, smoothed
+    scale: np.ndarray = field(init=False)  # smoothed |return|, the unit of the errors
+    variance: np.ndarray = field(init=False)  # smoothed squared deviation of the episode returns from J_k
+    best: np.ndarray = field(init=False)  # Jhat_k
+    integral: np.ndarray = field(init=False)
+    multipliers: np.ndarray = field(init=False)  # mu_k >= 0
+    holds: np.ndarray = field(init=False)  # whether each constraint held at the last update
+
+    def __post_init__(self) -> None:
+        k = self.n_objectives
+        self.mean_return, self.scale, self.variance = np.zeros(k), np.zeros(k), np.zeros(k)
+        self.smoothing = DEFAULT_SMOOTHING
+        self.best = np.full(k, np.nan)
+        self.integral, self.multipliers = np.zeros(k), np.zeros(k)
+        self.holds = np.ones(k, dtype=bool)
+
+    def standard_error(self) -> np.ndarray:
+        """:return: the standard error of each smoothed return, ``(K,)``"""
+        s = self.smoothing
+        return np.sqrt(self.variance * (1 - s) / (1 + s))
+
+    def bounds(self, relative: Sequence[float], absolute: Sequence[float], noise: Sequence[float]) -> np.ndarray:
+        """:return: each constrained objective's bound ``Jhat_k - tol_k`` (NaN before the warm-up ends; the last: NaN)"""
+        tolerance = np.asarray(relative) * np.abs(self.best) + np.asarray(absolute) + np.asarray(noise) * self.standard_error()
+        bounds = self.best - tolerance
+        bounds[-1] = np.nan
+        return bounds
+
+
+def first_order_weights(base_weights: Sequence[float], multipliers: Sequence[float]) -> np.ndarray:
+    """
+    Skalse et al.'s first-order weights: ``w_k = beta_k + mu_k * sum_{j>k} beta_j`` (the last objective's
+    multiplier is ignored: it has no constraint).
+
+    :param base_weights: ``beta``, K numbers >= 0
+    :param multipliers: ``mu``, K numbers >= 0
+    :return: K weights
+    """
+    beta = np.asarray(base_weights, dtype=np.float64)
+    mu = np.asarray(multipliers, dtype=np.float64).copy()
+    mu[-1] = 0.0
+    later = np.concatenate([np.cumsum(beta[::-1])[::-1][1:], [0.0]])  # sum_{j>k} beta_j
+    return beta + mu * later
+
+
+def update_lagrangian(
+    state: LagrangianState,
+    episode_return: Sequence[float],
+    relative: Sequence[float],
+    absolute: Sequence[float],
+    noise: Sequence[float],
+    pid: tuple[float, float, float] = DEFAULT_PID,
+    relax: float = DEFAULT_RELAX,
+    smoothing: float = DEFAULT_SMOOTHING,
+    forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
+) -> None:
+    """
+    Fold one finished episode's return vector into the state, in place, and update the multipliers.
+
+    The first ``1 / (1 - smoothing)`` episodes only fill the moving averages; then ``Jhat`` starts from the
+    smoothed returns and the multipliers move.
+
+    :param state: the state to update
+    :param episode_return: the episode's K objective returns (as weighted in the reward spec)
+    :param relative: K relative tolerances (the last unused)
+    :param absolute: K absolute tolerances (the last unused)
+    :param noise: K tolerances in standard errors of the smoothed return (the last unused)
+    :param pid: the gains ``(kp, ki, kd)`` on the normalised violation
+    :param relax: how much slower the integral falls than it rises, in (0, 1]
+    :param smoothing: the weight of the past in the moving averages over episodes, in [0, 1)
+    :param forgetting: in [0, 1), the share of the gap between ``Jhat_k`` and a lower ``J_k`` that ``Jhat_k``
+        gives up per episode (0: ``Jhat_k`` is the exact tracked best); one for all, or K (the last unused)
+    """
+    episode_return = np.asarray(episode_return, dtype=np.float64)
+    previous = state.mean_return.copy()
+    state.smoothing = smoothing
+    if state.episodes == 0:
+        state.mean_return[:] = episode_return
+        state.scale[:] = np.abs(episode_return)
+    else:
+        deviation = episode_return - state.mean_return
+        state.variance[:] = smoothing * state.variance + (1 - smoothing) * deviation**2
+        state.mean_return[:] = smoothing * state.mean_return + (1 - smoothing) * episode_return
+        state.scale[:] = smoothing * state.scale + (1 - smoothing) * np.abs(episode_return)
+    state.episodes += 1
+    if state.episodes < 1.0 / (1.0 - smoothing):
+        return
+    kp, ki, kd = pid
+    forgetting = np.broadcast_to(np.asarray(forgetting, dtype=np.float64), (state.n_objectives,))
+    above_hold = True
+    standard_error = state.standard_error()
+    for k in range(state.n_objectives - 1):
+        # Jhat_k: the best smoothed return reached while every constraint above held
+        if np.isnan(state.best[k]) or (above_hold and state.mean_return[k] > state.best[k]):
+            state.best[k] = state.mean_return[k]
+        elif state.mean_return[k] < state.best[k]:
+            state.best[k] -= forgetting[k] * (state.best[k] - state.mean_return[k])
+        bound = state.best[k] - relative[k] * abs(state.best[k]) - absolute[k] - noise[k] * standard_error[k]
+        # The unit of the errors: the objective's typical |return|, or its spread when that is larger (a return
+        # near 0 would otherwise turn noise into large violations)
+        unit = max(state.scale[k], np.sqrt(state.variance[k]), 1e-8)
+        error = (bound - state.mean_return[k]) / unit
+        drop = max(0.0, (previous[k] - state.mean_return[k]) / unit)
+        state.holds[k] = error <= 0
+        state.integral[k] = max(0.0, state.integral[k] + ki * error * (1.0 if error > 0 else relax))
+        state.multipliers[k] = max(0.0, kp * error + state.integral[k] + kd * drop)
+        above_hold = above_hold and bool(state.holds[k])
+
+
+@dataclass(frozen=True)
+class LagrangianSettings:
+    """
+    The return-level rule's options: an algorithm's ``lagrangian_kwargs`` (LexDQN's with
+    ``selection="lagrangian"``, LexSAC's), checked in one place.
+
+    :param base_weights: the base weights ``beta`` (one number for all, or K), >= 0 and not all 0, on the objectives
+        as weighted in the reward spec: the agent acts on ``sum_k beta_k Q_k`` while every constraint holds, and a
+        constraint's multiplier ``mu_k`` adds ``mu_k * sum_{j>k} beta_j`` to its weight
+    :param tolerance: relative tolerance of each constraint, a fraction of ``|Jhat_k|``: one number >= 0 for all,
+        or a list with one per objective but the last
+    :param absolute_tolerance: absolute tolerance, in units of the objective's returns (like ``tolerance``; the
+        tolerances add up)
+    :param noise_tolerance: tolerance in standard errors of the smoothed return (like ``tolerance``): it keeps a
+        noisy objective's tracked best, which lies above its mean, from making its constraint unsatisfiable
+    :param pid: the multipliers' PID gains ``(kp, ki, kd)`` on the violation in units of the objective's smoothed
+        absolute return
+    :param relax: in (0, 1], how much slower the integral falls while a constraint holds than it rises while
+        violated (1: plain PID); below 1 it damps the flipping of a greedy policy
+    :param smoothing: in [0, 1), the weight of the past in the moving average of the episode returns (about
+        ``1 / (1 - smoothing)`` episodes; that many episodes pass before the multipliers move)
+    :param forgetting: in [0, 1), the share of the gap to a lower smoothed return that the tracked best ``Jhat_k``
+        gives up per episode (0: the exact best, a fixed bound); one number for all, or one per objective but the
+        last
+    :param warmup_steps: episodes that end before this many env steps do not feed the constraints (0: every
+        episode does). While exploration decays, the returns change with it rather than with the policy: on Ant a
+        health multiplier wound up in the first 10k steps and held the agent still (benchmarks/RESULTS.md)
+    """
+
+    base_weights: float | tuple[float, ...] = 1.0
+    tolerance: float | tuple[float, ...] = DEFAULT_TOLERANCE
+    absolute_tolerance: float | tuple[float, ...] = DEFAULT_ABSOLUTE_TOLERANCE
+    noise_tolerance: float | tuple[float, ...] = DEFAULT_NOISE_TOLERANCE
+    pid: tuple[float, float, float] = DEFAULT_PID
+    relax: float = DEFAULT_RELAX
+    smoothing: float = DEFAULT_SMOOTHING
+    forgetting: float | tuple[float, ...] = DEFAULT_FORGETTING
+    warmup_steps: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("base_weights", "tolerance", "absolute_tolerance", "noise_tolerance"):
+            check_numbers(f"lagrangian_kwargs[{name!r}]", getattr(self, name))
+        pid = self.pid
+        if isinstance(pid, str) or not isinstance(pid, Sequence) or len(pid) != 3:
+            raise ValueError(f"lagrangian_kwargs['pid'] must be three finite gains >= 0 (kp, ki, kd), got {pid!r}")
+        check_numbers("lagrangian_kwargs['pid']", pid)
+        check_number("lagrangian_kwargs['relax']", self.relax, 0.0, 1.0, low_open=True)
+        check_number("lagrangian_kwargs['smoothing']", self.smoothing, 0.0, 1.0, high_open=True)
+        check_numbers("lagrangian_kwargs['forgetting']", self.forgetting, 0.0, 1.0, high_open=True)
+        check_int("lagrangian_kwargs['warmup_steps']", self.warmup_steps)
+        for name in ("base_weights", "tolerance", "absolute_tolerance", "noise_tolerance", "pid", "forgetting"):
+            value = getattr(self, name)
+            if isinstance(value, list):  # hashable, and equal whether given as a list or a tuple
+                object.__setattr__(self, name, tuple(value))
+
+    @classmethod
+    def from_kwargs(cls, kwargs: "Mapping[str, Any] | LagrangianSettings | None") -> "LagrangianSettings":
+        """
+        :param kwargs: the options by name (None: the defaults), or settings
+        :return: the settings
+        :raises ValueError: naming an unknown option and the allowed ones, or a bad value and what is allowed
+        """
+        if isinstance(kwargs, LagrangianSettings):
+            return kwargs
+        if kwargs is None:
+            return cls()
+        if not isinstance(kwargs, Mapping):
+            raise ValueError(f"lagrangian_kwargs must be a dict of options or None, got {kwargs!r}")
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(kwargs) - set(allowed))
+        if unknown:
+            raise ValueError(f"lagrangian_kwargs: unknown option(s) {unknown}; allowed: {allowed}")
+        return cls(**kwargs)
+
+    def as_kwargs(self) -> dict[str, Any]:
+        """:return: the options by name, lists for tuples (as a YAML file or ``lagrangian_kwargs`` writes them)"""
+        return {key: list(value) if isinstance(value, tuple) else value for key, value in asdict(self).items()}
+
+
+class LagrangianRule:
+    """
+    The return-level rule for K objectives: its settings, expanded per objective, and its state.
+
+    :param settings: the options (``lagrangian_kwargs``)
+    :param n_objectives: K
+    :param state: the state to go on from (a loaded model's), None for a new one
+    :raises ValueError: for per-objective options of the wrong length, all-zero base weights or a state for
+        another K
+    """
+
+    def __init__(self, settings: LagrangianSettings, n_objectives: int, state: LagrangianState | None = None) -> None:
+        k = n_objectives
+        self.settings = settings
+        self.n_objectives = k
+        option = "lagrangian_kwargs[{!r}]".format
+        self.tolerances = per_objective_slacks(option("tolerance"), settings.tolerance, k, "sequential")
+        self.absolute_tolerances = per_objective_slacks(
+            option("absolute_tolerance"), settings.absolute_tolerance, k, "sequential"
+        )
+        self.noise_tolerances = per_objective_slacks(option("noise_tolerance"), settings.noise_tolerance, k, "sequential")
+        self.forgettings = per_objective_slacks(option("forgetting"), settings.forgetting, k, "sequential")
+        base = settings.base_weights
+        if isinstance(base, tuple) and len(base) != k:
+            raise ValueError(
+                f"lagrangian_kwargs['base_weights'] has {len(base)} values, but there are {k} objectives: got {list(base)}"
+            )
+        self.base_weights = np.broadcast_to(np.asarray(base, dtype=np.float64), (k,)).copy()
+        if not self.base_weights.sum() > 0:
+            raise ValueError(f"lagrangian_kwargs['base_weights'] must not all be 0, got {base!r}")
+        if state is not None and state.n_objectives != k:
+            raise ValueError(f"the saved multipliers are for {state.n_objectives} objectives, not {k}")
+        self.state = LagrangianState(k) if state is None else state
+
+    def weights(self) -> np.ndarray:
+        """:return: the weights ``w`` to act on now, ``(K,)``"""
+        return first_order_weights(self.base_weights, self.state.multipliers)
+
+    def bounds(self) -> np.ndarray:
+        """:return: each constraint's bound ``Jhat_k - tol_k`` now, ``(K,)`` (NaN: the last objective; before the warm-up)"""
+        return self.state.bounds(self.tolerances, self.absolute_tolerances, self.noise_tolerances)
+
+    def end_episode(self, episode_return: Sequence[float], num_timesteps: int) -> bool:
+        """
+        Fold a finished training episode's return vector in (once ``warmup_steps`` env steps have passed).
+
+        :return: whether it was folded in (the weights may have changed)
+        """
+        if num_timesteps < self.settings.warmup_steps:
+            return False
+        s = self.settings
+        update_lagrangian(
+            self.state, episode_return, self.tolerances, self.absolute_tolerances, self.noise_tolerances,
+            s.pid, s.relax, s.smoothing, self.forgettings,
+        )  # fmt: skip
+        return True
+
+    def record(self, logger: Logger) -> None:
+        """Log each objective's weight and smoothed return, and each constraint's multiplier, bound and margin."""
+        weights, bounds, state = self.weights(), self.bounds(), self.state
+        for k in range(self.n_objectives):
+            logger.record(f"rollout/weight_obj{k + 1}", float(weights[k]))
+            logger.record(f"rollout/return_obj{k + 1}", float(state.mean_return[k]))
+            if k < self.n_objectives - 1 and not np.isnan(bounds[k]):
+                logger.record(f"train/lagrange_obj{k + 1}", float(state.multipliers[k]))
+                logger.record(f"rollout/bound_obj{k + 1}", float(bounds[k]))
+                # >= 0 while the constraint holds
+                logger.record(f"rollout/constraint_obj{k + 1}", float(state.mean_return[k] - bounds[k]))
