@@ -28,6 +28,7 @@ GRID_ALIASES = {
     "original": Path(__file__).parents[1] / "zoo" / "hyperparams" / "grid_original.yml",
     "main": Path(__file__).parent / "grids" / "main.yml",
     "smoke": Path(__file__).parent / "grids" / "smoke.yml",
+    "study": Path(__file__).parent / "grids" / "study.yml",
 }
 
 
