@@ -1,10 +1,8 @@
-from functools import partial
 from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from sb3_contrib.common.torch_layers import BatchRenorm1d
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import (
     BaseFeaturesExtractor,
@@ -16,6 +14,9 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
+
+from sb3_lex.common.checks import check_bool
+from sb3_lex.common.retired import rejects_retired
 
 
 def action_bins(action_space: spaces.Space) -> np.ndarray:
@@ -36,97 +37,6 @@ def action_bins(action_space: spaces.Space) -> np.ndarray:
     raise TypeError(f"Binned Q-networks need a Discrete or MultiDiscrete action space, got {action_space}")
 
 
-def check_trunk_options(
-    layer_norm: bool | str,
-    batch_norm: bool,
-    batch_norm_momentum: float,
-    renorm_warmup_steps: int,
-    residual_blocks: int,
-    residual_expansion: int,
-) -> None:
-    """Raise a ``ValueError`` naming the first bad option of a :class:`BinnedQNetwork`'s hidden layers."""
-    if not (isinstance(layer_norm, bool) or layer_norm == "first"):
-        raise ValueError(f"layer_norm must be True, False or 'first', got {layer_norm!r}")
-    if not isinstance(batch_norm, bool):
-        raise ValueError(f"batch_norm must be True or False, got {batch_norm!r}")
-    if batch_norm and layer_norm:
-        raise ValueError(f"batch_norm=True replaces the LayerNorms: pass layer_norm=False, got layer_norm={layer_norm!r}")
-    if isinstance(batch_norm_momentum, bool) or not (
-        isinstance(batch_norm_momentum, int | float) and 0.0 < batch_norm_momentum <= 1.0
-    ):
-        raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {batch_norm_momentum!r}")
-    if isinstance(renorm_warmup_steps, bool) or not isinstance(renorm_warmup_steps, int) or renorm_warmup_steps < 0:
-        raise ValueError(f"renorm_warmup_steps must be an int >= 0, got {renorm_warmup_steps!r}")
-    if isinstance(residual_blocks, bool) or not isinstance(residual_blocks, int) or residual_blocks < 0:
-        raise ValueError(f"residual_blocks must be an int >= 0, got {residual_blocks!r}")
-    if isinstance(residual_expansion, bool) or not isinstance(residual_expansion, int) or residual_expansion < 1:
-        raise ValueError(f"residual_expansion must be an int >= 1, got {residual_expansion!r}")
-    if residual_blocks and batch_norm:
-        raise ValueError(f"residual_blocks={residual_blocks} carry their own LayerNorms: not combined with batch_norm=True")
-
-
-class ResettableBatchRenorm1d(BatchRenorm1d):
-    """sb3-contrib's ``BatchRenorm1d`` (CrossQ's normalisation) with ``reset_parameters()``, which a periodic reset calls."""
-
-    def reset_parameters(self) -> None:
-        with th.no_grad():
-            self.scale.fill_(1.0)
-            self.bias.zero_()
-            self.ra_mean.zero_()
-            self.ra_var.fill_(1.0)
-            self.steps.zero_()
-
-
-class ResidualBlock(nn.Module):
-    """
-    SimBa's residual block (Lee et al., ICLR 2025): ``x + W2 relu(W1 LayerNorm(x))``, an inverted bottleneck whose
-    inner layer is ``expansion`` times wider than the residual stream. The skip path keeps the trunk's features
-    (and their gradients) intact while the block learns a correction.
-
-    :param width: size of the residual stream
-    :param expansion: inner width, as a multiple of ``width``
-    :param activation_fn: activation of the inner layer
-    :param bias: whether the linear layers (and the LayerNorm) learn an additive bias
-    """
-
-    def __init__(self, width: int, expansion: int = 4, activation_fn: type[nn.Module] = nn.ReLU, bias: bool = True) -> None:
-        super().__init__()
-        self.branch = nn.Sequential(
-            nn.LayerNorm(width, bias=bias),
-            nn.Linear(width, expansion * width, bias=bias),
-            activation_fn(),
-            nn.Linear(expansion * width, width, bias=bias),
-        )
-
-    def forward(self, features: th.Tensor) -> th.Tensor:
-        return features + self.branch(features)
-
-
-class DuelingHead(nn.Module):
-    """
-    BDQ's dueling output layer: one state value per row of bins that share it (per critic, and per objective in a
-    LexQNetwork) plus each bin's advantage, ``Q_d(s, b) = V(s) + A_d(s, b) - mean_b A_d(s, b)``. The value, large
-    when the discount is close to 1, is learned once instead of in every bin; the per-dimension argmax is that of
-    the advantages.
-
-    :param in_features: size of the trunk's last hidden layer
-    :param out_shape: the Q-values' shape per observation, ``(..., D, n_bins)`` (its leading axes get one value
-        each)
-    :param bias: whether the linear layers learn an additive bias
-    """
-
-    def __init__(self, in_features: int, out_shape: tuple[int, ...], bias: bool = True) -> None:
-        super().__init__()
-        self.out_shape = out_shape
-        self.advantages = nn.Linear(in_features, int(np.prod(out_shape)), bias=bias)
-        self.values = nn.Linear(in_features, int(np.prod(out_shape[:-2])), bias=bias)
-
-    def forward(self, features: th.Tensor) -> th.Tensor:
-        advantages = self.advantages(features).view(-1, *self.out_shape)
-        values = self.values(features).view(-1, *self.out_shape[:-2], 1, 1)
-        return (values + advantages - advantages.mean(dim=-1, keepdim=True)).flatten(1)
-
-
 class BinnedQNetwork(BasePolicy):
     """
     Q-network with one row of bin values per action dimension: output shape ``(batch, D, n_bins)``.
@@ -141,37 +51,13 @@ class BinnedQNetwork(BasePolicy):
     :param activation_fn: Activation function
     :param normalize_images: Whether to normalize images or not, dividing by 255.0 (True by default)
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
-    :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (True; as in
-        CQN), only the first one (``"first"``; DecQN's trunk, about half the cost, but it learned worse on Ant:
-        benchmarks/RESULTS.md), or none (False); it keeps the trunk's features on one scale while the value targets
-        grow
-    :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics, whose targets are combined as
-        the algorithm's ``critic_target`` says); the greedy action uses their mean
-    :param dueling: Whether the output layer is BDQ's dueling head (:class:`DuelingHead`: a shared state value plus
-        per-bin advantages) instead of one linear layer
-    :param n_quantiles: None (default): one value per bin. An int >= 2: a distributional head (QR-DQN's quantile
-        regression, per bin): ``n_quantiles`` quantiles of the return per bin (:meth:`quantile_values`); the
-        Q-values, which the greedy action and the Double-DQN choice use, are their means. Not combined with twin
-        critics or the dueling head
-    :param cvar_quantiles: with ``n_quantiles``: how many of a bin's lowest quantiles its Q-value averages (None,
-        the default: all of them, the mean). Fewer make the choice risk-averse: each bin is valued by the CVaR of its
-        return at level ``cvar_quantiles / n_quantiles``, so bins whose returns have a bad tail (e.g. an early end)
-        lose to safer ones of the same mean. The TD targets stay the quantiles of the bins so chosen
-    :param batch_norm: Whether every linear layer is preceded by batch renormalisation (sb3-contrib's
-        ``BatchRenorm1d``, as in CrossQ's critic: Bhatt et al., ICLR 2024), the input layer included. Not combined with
-        ``layer_norm``. Meant for the algorithm's ``target_network=False``, whose one forward pass normalises the
-        current and the next observations together
-    :param batch_norm_momentum: the rate at which the running statistics follow the batches' (CrossQ's 0.01)
-    :param renorm_warmup_steps: forward passes in training mode that normalise with the batch's statistics alone,
-        before batch renormalisation corrects them towards the running ones (CrossQ's 100k)
-    :param residual_blocks: number of SimBa residual blocks (:class:`ResidualBlock`) after the hidden layers, on a
-        residual stream of the last hidden layer's width, followed by a LayerNorm before the output layer (SimBa's
-        post-norm); 0 (default): none. Not combined with ``batch_norm``
-    :param residual_expansion: inner width of each block, as a multiple of the stream's width (SimBa's 4)
+    :param layer_norm: Whether each hidden layer is followed by a ``LayerNorm`` before its activation (as in CQN); it
+        keeps the trunk's features on one scale while the value targets grow
     """
 
     action_space: spaces.Discrete | spaces.MultiDiscrete
 
+    @rejects_retired
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -182,68 +68,21 @@ class BinnedQNetwork(BasePolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         bias: bool = True,
-        layer_norm: bool | str = False,
-        n_critics: int = 1,
-        dueling: bool = False,
-        n_quantiles: int | None = None,
-        cvar_quantiles: int | None = None,
-        batch_norm: bool = False,
-        batch_norm_momentum: float = 0.01,
-        renorm_warmup_steps: int = 100_000,
-        residual_blocks: int = 0,
-        residual_expansion: int = 4,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
-        check_trunk_options(
-            layer_norm, batch_norm, batch_norm_momentum, renorm_warmup_steps, residual_blocks, residual_expansion
-        )
-        if not isinstance(dueling, bool):
-            raise ValueError(f"dueling must be True or False, got {dueling!r}")
-        if isinstance(n_critics, bool) or not isinstance(n_critics, int) or n_critics < 1:
-            raise ValueError(f"n_critics must be an int >= 1, got {n_critics!r}")
-        if n_quantiles is not None:
-            if isinstance(n_quantiles, bool) or not isinstance(n_quantiles, int) or n_quantiles < 2:
-                raise ValueError(f"n_quantiles must be None or an int >= 2, got {n_quantiles!r}")
-            if n_critics != 1 or dueling:
-                raise ValueError(
-                    f"n_quantiles (a distributional head) takes one critic and no dueling head, got n_critics={n_critics}, "
-                    f"dueling={dueling}"
-                )
-        if cvar_quantiles is not None and not (
-            n_quantiles is not None
-            and isinstance(cvar_quantiles, int)
-            and not isinstance(cvar_quantiles, bool)
-            and 1 <= cvar_quantiles <= n_quantiles
-        ):
-            raise ValueError(
-                f"cvar_quantiles must be None or an int in [1, n_quantiles] with n_quantiles set, got "
-                f"cvar_quantiles={cvar_quantiles!r}, n_quantiles={n_quantiles!r}"
-            )
-        if net_arch is None:
-            net_arch = [64, 64]
-        self.net_arch = net_arch
+        check_bool("policy_kwargs' bias", bias)
+        check_bool("policy_kwargs' layer_norm", layer_norm)
+        self.net_arch = [64, 64] if net_arch is None else net_arch
         self.activation_fn = activation_fn
         self.features_dim = features_dim
         self.bias = bias
         self.layer_norm = layer_norm
-        self.n_critics = n_critics
-        self.dueling = dueling
-        self.n_quantiles = n_quantiles
-        self.cvar_quantiles = cvar_quantiles
-        self.batch_norm = batch_norm
-        self.batch_norm_momentum = batch_norm_momentum
-        self.renorm_warmup_steps = renorm_warmup_steps
-        self.residual_blocks = residual_blocks
-        self.residual_expansion = residual_expansion
         bins = action_bins(action_space)
         self.action_dims, self.n_bins = len(bins), int(bins.max())
-        layers = self._make_mlp(n_critics * int(np.prod(self.q_shape)) * (n_quantiles or 1))
-        if dueling:
-            output = layers.pop()
-            layers.append(DuelingHead(output.in_features, (n_critics, *self.q_shape), bias=self.bias))
-        self.q_net = nn.Sequential(*layers)
+        self.q_net = nn.Sequential(*self._make_mlp(int(np.prod(self.q_shape))))
         # Pad dimensions with fewer bins with -inf so that argmax never picks a bin that does not exist
         self.invalid_bins: th.Tensor | None
         if np.all(bins == self.n_bins):
@@ -255,28 +94,12 @@ class BinnedQNetwork(BasePolicy):
         self.register_buffer("bin_mask", self.invalid_bins, persistent=False)
 
     def _make_mlp(self, output_dim: int) -> list[nn.Module]:
-        if self.batch_norm:  # before every linear layer, as CrossQ's critic
-            batch_renorm = partial(
-                ResettableBatchRenorm1d, momentum=self.batch_norm_momentum, warmup_steps=self.renorm_warmup_steps
-            )
-            return create_mlp(
-                self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias,
-                pre_linear_modules=[batch_renorm],  # type: ignore[list-item]
-            )  # fmt: skip
-        if not self.layer_norm and not self.residual_blocks:
+        if not self.layer_norm:
             return create_mlp(self.features_dim, output_dim, self.net_arch, self.activation_fn, with_bias=self.bias)
         layers: list[nn.Module] = []
-        for index, (in_dim, out_dim) in enumerate(zip([self.features_dim, *self.net_arch[:-1]], self.net_arch, strict=True)):
-            layers.append(nn.Linear(in_dim, out_dim, bias=self.bias))
-            if self.layer_norm is True or (index == 0 and self.layer_norm == "first"):
-                layers.append(nn.LayerNorm(out_dim, bias=self.bias))
-            layers.append(self.activation_fn())
-        width = self.net_arch[-1] if self.net_arch else self.features_dim
-        if self.residual_blocks:
-            for _ in range(self.residual_blocks):
-                layers.append(ResidualBlock(width, self.residual_expansion, self.activation_fn, bias=self.bias))
-            layers.append(nn.LayerNorm(width, bias=self.bias))
-        layers.append(nn.Linear(width, output_dim, bias=self.bias))
+        for in_dim, out_dim in zip([self.features_dim, *self.net_arch[:-1]], self.net_arch, strict=True):
+            layers += [nn.Linear(in_dim, out_dim, bias=self.bias), nn.LayerNorm(out_dim, bias=self.bias), self.activation_fn()]
+        layers.append(nn.Linear(self.net_arch[-1] if self.net_arch else self.features_dim, output_dim, bias=self.bias))
         return layers
 
     def set_bin_stride(self, stride: int) -> None:
@@ -297,66 +120,15 @@ class BinnedQNetwork(BasePolicy):
         """Shape of the Q-values of one observation."""
         return (self.action_dims, self.n_bins)
 
-    def critic_values(self, obs: PyTorchObs) -> th.Tensor:
-        """
-        :param obs: Observation
-        :return: the Q-values of every critic, shape ``(batch, n_critics, *q_shape)``
-        """
-        values = self.head_values(obs)
-        return values if self.n_critics > 1 else values.unsqueeze(1)
-
-    def quantile_values(self, obs: PyTorchObs) -> th.Tensor:
-        """
-        :param obs: Observation
-        :return: the return's quantiles per bin (a network with ``n_quantiles``), shape ``(batch, *q_shape,
-            n_quantiles)``; missing bins are not masked (the TD update reads taken and greedy bins only)
-        """
-        if self.n_quantiles is None:
-            raise ValueError("quantile_values() needs a distributional head: build the network with n_quantiles >= 2")
-        return self.head_values(obs)
-
-    def head_values(self, obs: PyTorchObs) -> th.Tensor:
-        """
-        The output of every head, before the heads are reduced to one Q-value per bin (:meth:`q_values_from_heads`).
-
-        :param obs: Observation
-        :return: ``(batch, n_critics, *q_shape)`` with twin critics (missing bins masked, as :meth:`critic_values`),
-            ``(batch, *q_shape, n_quantiles)`` with quantiles (unmasked, as :meth:`quantile_values`), else the Q-values
-            ``(batch, *q_shape)``
-        """
-        output = self.q_net(self.extract_features(obs, self.features_extractor))
-        if self.n_quantiles is not None:
-            return output.view(-1, *self.q_shape, self.n_quantiles)
-        values = output.view(-1, self.n_critics, *self.q_shape) if self.n_critics > 1 else output.view(-1, *self.q_shape)
-        if self.bin_mask is not None:
-            values = values.masked_fill(self.bin_mask, -th.inf)
-        return values
-
-    def q_values_from_heads(self, head_values: th.Tensor) -> th.Tensor:
-        """
-        :param head_values: the output of :meth:`head_values`
-        :return: Q-values (the mean of the critics, or of the quantiles: of the lowest ``cvar_quantiles``), shape
-            ``(batch, *q_shape)``
-        """
-        if self.n_critics > 1:
-            return head_values.mean(dim=1)
-        if self.n_quantiles is None:
-            return head_values
-        quantiles = head_values
-        if self.cvar_quantiles is not None and self.cvar_quantiles < self.n_quantiles:
-            # Quantile regression does not keep its outputs in order: sort before taking the lowest
-            quantiles = quantiles.sort(dim=-1).values[..., : self.cvar_quantiles]
-        q_values = quantiles.mean(dim=-1)
-        if self.bin_mask is not None:
-            q_values = q_values.masked_fill(self.bin_mask, -th.inf)
-        return q_values
-
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
         :param obs: Observation
-        :return: Q-values (:meth:`q_values_from_heads` of :meth:`head_values`), shape ``(batch, *q_shape)``
+        :return: Q-values, shape ``(batch, *q_shape)``, ``-inf`` at the bins that do not exist or are out of use
         """
-        return self.q_values_from_heads(self.head_values(obs))
+        values = self.q_net(self.extract_features(obs, self.features_extractor)).view(-1, *self.q_shape)
+        if self.bin_mask is not None:
+            values = values.masked_fill(self.bin_mask, -th.inf)
+        return values
 
     def select_bins(self, q_values: th.Tensor) -> th.Tensor:
         """
@@ -380,15 +152,6 @@ class BinnedQNetwork(BasePolicy):
                 features_extractor=self.features_extractor,
                 bias=self.bias,
                 layer_norm=self.layer_norm,
-                n_critics=self.n_critics,
-                dueling=self.dueling,
-                n_quantiles=self.n_quantiles,
-                cvar_quantiles=self.cvar_quantiles,
-                batch_norm=self.batch_norm,
-                batch_norm_momentum=self.batch_norm_momentum,
-                renorm_warmup_steps=self.renorm_warmup_steps,
-                residual_blocks=self.residual_blocks,
-                residual_expansion=self.residual_expansion,
             )
         )
         return data
@@ -401,11 +164,8 @@ class BinnedDQNPolicy(DQNPolicy):
     Takes the arguments of SB3's ``DQNPolicy``, plus:
 
     :param bias: Whether the linear layers learn an additive bias (False is the [NOB] variant)
-    :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm`` (True), only the
-        first one (``"first"``), or none (False)
-    :param n_critics: Number of Q-value heads on the shared trunk (2: twin critics)
-    :param q_net_kwargs: further arguments of the Q-network, e.g. ``dueling=True`` or ``n_quantiles=8`` (see
-        :class:`BinnedQNetwork`)
+    :param layer_norm: Whether each hidden layer of the Q-network is followed by a ``LayerNorm``
+    :param q_net_kwargs: further arguments of the Q-network class (a subclass's, e.g. LexDQN's objectives)
     """
 
     q_net: BinnedQNetwork  # type: ignore[assignment]
@@ -425,15 +185,11 @@ class BinnedDQNPolicy(DQNPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         bias: bool = True,
-        layer_norm: bool | str = False,
-        n_critics: int = 1,
+        layer_norm: bool = False,
         **q_net_kwargs: Any,
     ) -> None:
-        # Read by make_q_net(), which DQNPolicy.__init__ calls; n_critics only when used, so that networks that do
-        # not take it (LexQNetwork) still build
+        # Read by make_q_net(), which DQNPolicy.__init__ calls
         self.q_net_kwargs = {"bias": bias, "layer_norm": layer_norm, **q_net_kwargs}
-        if n_critics != 1:
-            self.q_net_kwargs["n_critics"] = n_critics
         if optimizer_kwargs is None and optimizer_class in (th.optim.Adam, th.optim.AdamW):
             # One fused kernel instead of a Python loop over the parameters: ~10% of a gradient step on CPU
             optimizer_kwargs = {"fused": True}

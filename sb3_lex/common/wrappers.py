@@ -9,6 +9,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.vec_env import VecEnv
+
+#: bins per dimension when a Box env is binned without ``n_bins``
+DEFAULT_N_BINS = 11
 
 
 def bin_values(low: np.ndarray, high: np.ndarray, n_bins: int) -> np.ndarray:
@@ -80,3 +85,29 @@ class MultiDiscreteToBox(gym.ActionWrapper):
         low, high = self.values[:, 0].astype(np.float64), self.values[:, -1].astype(np.float64)
         fractions = (np.clip(flat, low, high) - low) / (high - low)
         return np.rint(fractions * (self.n_bins - 1)).astype(np.int64)
+
+
+def wrap_box_env(env: GymEnv | str | None, n_bins: int | None) -> GymEnv | None:
+    """
+    Wrap an env with a ``Box`` action space in :class:`MultiDiscreteToBox` (what BinnedDQN does with a Box env).
+
+    :param env: env id, ``gym.Env`` or ``VecEnv`` (a ``VecEnv`` must already speak bins)
+    :param n_bins: bins per action dimension for a Box env (None: ``DEFAULT_N_BINS``); giving it for an env that is
+        not Box is an error
+    :return: the env, wrapped where needed
+    """
+    if env is None:
+        return None
+    if isinstance(env, str):
+        env = gym.make(env)
+    is_box = isinstance(env.action_space, spaces.Box)
+    if n_bins is not None and not is_box:
+        raise ValueError(f"n_bins={n_bins} applies to Box action spaces only; this env's action space is {env.action_space}")
+    if not is_box:
+        return env
+    if isinstance(env, VecEnv):
+        raise TypeError(
+            "A VecEnv with a Box action space must be binned per env, e.g. "
+            "make_vec_env(env_id, n_envs, wrapper_class=MultiDiscreteToBox, wrapper_kwargs=dict(n_bins=11))"
+        )
+    return MultiDiscreteToBox(env, DEFAULT_N_BINS if n_bins is None else n_bins)

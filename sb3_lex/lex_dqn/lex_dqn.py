@@ -1,24 +1,22 @@
-import math
 import warnings
 from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
-from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from torch.nn import functional as F
 
-from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, _check_choice
+from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, action_values
 from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
+from sb3_lex.common.checks import check_choice, check_int, check_number, check_numbers
 from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
 from sb3_lex.common.selection import SlackSpec, preferred_set_sizes
 from sb3_lex.lex_dqn.policies import (
     DEFAULT_ABSOLUTE_SLACK,
     DEFAULT_SLACK,
-    DEFAULT_TD_ERROR_DECAY,
     DEFAULT_TD_ERROR_SLACK,
     SELECTIONS,
     CnnPolicy,
@@ -28,7 +26,6 @@ from sb3_lex.lex_dqn.policies import (
 )
 
 LEX_UPDATES = ("joint", "threshold", "weighted")
-BOOTSTRAPS = ("lexicographic", "per_objective")
 
 
 class LexDQN(BinnedDQN):
@@ -39,8 +36,7 @@ class LexDQN(BinnedDQN):
     and the Double-DQN next action, is the lexicographic choice of
     :func:`~sb3_lex.common.selection.lexicographic_argmax`. Each objective's target is
     ``r_k + gamma * (1 - done) * Q_target_k(s', a*)``, combined over dimensions as in :class:`BinnedDQN`, with
-    ``a*`` that choice (or, with ``bootstrap="per_objective"``, objective k's own best bins within what the
-    objectives before it prefer).
+    ``a*`` that choice, so that each Q_k learns its value under the lexicographic policy (lmorl's LDQN).
     Rewards are read from ``info["vector_reward"]`` (see :class:`~sb3_lex.MultiObjectiveReward`).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy)
@@ -67,27 +63,14 @@ class LexDQN(BinnedDQN):
         ``"intersection"`` (the original study: intersect the preferred sets, falling back to objective 1's), or
         ``"lagrangian"``: priority on returns instead of per-step Q-values. The agent acts greedily, per dimension,
         on ``sum_k w_k Q_k`` (and so does its Double-DQN target), with weights from Lagrange multipliers on the
-        constraints ``J_k >= Jhat_k - tol_k`` for every objective but the last (:mod:`sb3_lex.lex_dqn.lagrangian`):
+        constraints ``J_k >= Jhat_k - tol_k`` for every objective but the last (:mod:`sb3_lex.common.lagrangian`):
         ``J_k`` the smoothed training-episode return, ``Jhat_k`` the best one reached while the constraints above
         held. The per-step slacks are unused
     :param absolute_slack: absolute tolerance, in units of each objective's Q-values
     :param td_error_slack: tolerance in units of each objective's own value uncertainty: ``rms_k`` is the running
-        root mean square of objective k's TD errors, updated at every gradient step from the batch's errors (no
-        extra forward pass) and saved with the network (0 before the first gradient step). The default 1 with
-        ``slack=0.01`` is the best setting of ``benchmarks/lex_choice.py``
-    :param td_error_decay: weight of the past in that running mean, in (0, 1): it averages over the last
-        ~``1 / (1 - td_error_decay)`` gradient steps
-    :param bootstrap: which next bins each objective's target values: ``"lexicographic"`` (default, as in lmorl's
-        LDQN) the lexicographic choice for every objective, so that each Q_k is its value under the lexicographic
-        policy; ``"per_objective"`` objective k's own best bins among those the objectives before it prefer at the
-        next state (the first objective's plain argmax), so that Q_k is the best value left to it by the earlier
-        objectives (tabular lexicographic Q-learning). ``"per_objective"`` needs ``selection="sequential"``
-    :param scalarised_exploration: share, in [0, 1], of training episodes (drawn per env at each episode start)
-        that act greedily on the sum of the objectives' values, ``sum_k Q_k`` (the objectives as weighted in the
-        reward spec), instead of the lexicographic choice; epsilon and ``bin_noise_std`` apply on top. 0
-        (default): every episode is lexicographic. The lexicographic choice can stay where the first objective's
-        one-step gains are below its slack (an Ant that stands); these episodes give every head the data of the
-        scalar trade-off. Greedy evaluation (``deterministic=True``) is always lexicographic
+        root mean square of objective k's TD errors over about the last 100 gradient steps, updated at every gradient
+        step from the batch's errors (no extra forward pass) and saved with the network (0 before the first gradient
+        step). The default 1 with ``slack=0.01`` is the best setting of ``benchmarks/lex_choice.py``
     :param lagrangian_kwargs: ``"lagrangian"``: the rule's options (:class:`~sb3_lex.common.lagrangian.LagrangianSettings`:
         ``base_weights``, ``tolerance``, ``absolute_tolerance``, ``noise_tolerance``, ``pid``, ``relax``,
         ``smoothing``, ``forgetting``, ``warmup_steps``); None: its defaults
@@ -112,49 +95,27 @@ class LexDQN(BinnedDQN):
         selection: str = "sequential",
         absolute_slack: SlackSpec = DEFAULT_ABSOLUTE_SLACK,
         td_error_slack: SlackSpec = DEFAULT_TD_ERROR_SLACK,
-        td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
-        bootstrap: str = "lexicographic",
-        scalarised_exploration: float = 0.0,
         lagrangian_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
-        _check_choice("lex_update", lex_update, LEX_UPDATES)
-        _check_choice("selection", selection, SELECTIONS)
-        _check_choice("bootstrap", bootstrap, BOOTSTRAPS)
-        if bootstrap == "per_objective" and selection != "sequential":
-            raise ValueError(
-                f"bootstrap='per_objective' needs selection='sequential' (each objective's candidates are what the "
-                f"earlier ones prefer), got selection={selection!r}"
-            )
-        if isinstance(objective_loss_weight, bool) or not (
-            isinstance(objective_loss_weight, int | float) and 0.0 < objective_loss_weight < math.inf
-        ):
-            raise ValueError(f"objective_loss_weight must be a finite number > 0, got {objective_loss_weight!r}")
+        check_choice("lex_update", lex_update, LEX_UPDATES)
+        check_choice("selection", selection, SELECTIONS)
+        if n_objectives is not None:
+            check_int("n_objectives", n_objectives, minimum=1)
+        check_number("objective_loss_weight", objective_loss_weight, 0.0, low_open=True)
         if objective_loss_weight != 1.0 and lex_update != "weighted":
             raise ValueError(
                 f"objective_loss_weight={objective_loss_weight!r} weighs the per-objective losses beside the weighted one: "
                 f"it needs lex_update='weighted', got {lex_update!r}"
             )
-        if not (math.isfinite(loss_threshold) and loss_threshold >= 0):
-            raise ValueError(f"loss_threshold must be a finite number >= 0, got {loss_threshold}")
-        if not 0.0 < td_error_decay < 1.0:
-            raise ValueError(f"td_error_decay must lie in (0, 1), got {td_error_decay}")
-        if isinstance(scalarised_exploration, bool) or not (
-            isinstance(scalarised_exploration, int | float) and 0.0 <= scalarised_exploration <= 1.0
-        ):
-            raise ValueError(f"scalarised_exploration must be a share in [0, 1], got {scalarised_exploration!r}")
+        check_number("loss_threshold", loss_threshold, 0.0)
+        # The count per objective is checked once K is known (_setup_model); the values here
+        for name, value in dict(slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack).items():
+            check_numbers(name, value)
         settings = LagrangianSettings.from_kwargs(lagrangian_kwargs)
         if lagrangian_kwargs and selection != "lagrangian":
             raise ValueError(f"lagrangian_kwargs={lagrangian_kwargs!r} needs selection='lagrangian', got {selection!r}")
-        slacks = dict(
-            slack=slack, absolute_slack=absolute_slack, td_error_slack=td_error_slack,
-        )  # fmt: skip
-        for name, value in slacks.items():
-            # The count per objective is checked once K is known (_setup_model); the values here
-            values = list(value) if isinstance(value, list | tuple) else [value]
-            if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in values):
-                raise ValueError(f"{name} must be a finite number >= 0 or a list of them, got {value!r}")
         super().__init__(policy, env, _init_setup_model=False, **kwargs)
         self.n_objectives = n_objectives
         self.lex_update = lex_update
@@ -164,9 +125,6 @@ class LexDQN(BinnedDQN):
         self.selection = selection
         self.absolute_slack = absolute_slack
         self.td_error_slack = td_error_slack
-        self.td_error_decay = td_error_decay
-        self.bootstrap = bootstrap
-        self.scalarised_exploration = scalarised_exploration
         self.lagrangian_kwargs = settings.as_kwargs() if selection == "lagrangian" else None
         # The multipliers and return estimates ("lagrangian"): made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
@@ -194,8 +152,6 @@ class LexDQN(BinnedDQN):
                     "sb3_lex.MultiObjectiveReward(env, '[5FWD,HLT,CST]') or pass n_objectives=K"
                 )
             self.n_objectives = reward_size
-        if isinstance(self.n_objectives, bool) or not isinstance(self.n_objectives, int) or self.n_objectives < 1:
-            raise ValueError(f"n_objectives must be an int >= 1, got {self.n_objectives!r}")
         if reward_size is not None and reward_size != self.n_objectives:
             raise ValueError(f"n_objectives={self.n_objectives} but the env's reward_space has {reward_size} objectives")
 
@@ -215,28 +171,18 @@ class LexDQN(BinnedDQN):
             "selection": self.selection,
             "absolute_slack": self.absolute_slack,
             "td_error_slack": self.td_error_slack,
-            "td_error_decay": self.td_error_decay,
         }
         with warnings.catch_warnings():
             # OffPolicyAlgorithm warns that n_steps is ignored with a replay_buffer_class: here it chose the class
             warnings.filterwarnings("ignore", message="`n_steps=")
             super()._setup_model()
-        # Which envs' current episodes act on the summed values (scalarised_exploration), and whether predict() is
-        # choosing a training action
-        self._scalarised_envs = np.zeros(self.n_envs, dtype=bool)
-        # Which envs' current episodes act greedily and feed the constraints (lagrangian_greedy_episodes)
-        self._greedy_envs = np.zeros(self.n_envs, dtype=bool)
-        self._in_rollout = False
         if self.selection == "lagrangian":
-            self._setup_lagrangian()
-
-    def _setup_lagrangian(self) -> None:
-        settings = LagrangianSettings.from_kwargs(self.lagrangian_kwargs)
-        self.lagrangian = LagrangianRule(settings, self.n_objectives, self.lagrangian_state)
-        self.lagrangian_state = self.lagrangian.state
-        # Each env's return vector of its running episode
-        self._episode_vector_returns = np.zeros((self.n_envs, self.n_objectives))
-        self._apply_objective_weights()
+            settings = LagrangianSettings.from_kwargs(self.lagrangian_kwargs)
+            self.lagrangian = LagrangianRule(settings, self.n_objectives, self.lagrangian_state)
+            self.lagrangian_state = self.lagrangian.state
+            # Each env's return vector of its running episode
+            self._episode_vector_returns = np.zeros((self.n_envs, self.n_objectives))
+            self._apply_objective_weights()
 
     def objective_weights(self) -> np.ndarray:
         """:return: the weights ``w`` that the ``"lagrangian"`` selection acts on now, ``(K,)``"""
@@ -273,72 +219,6 @@ class LexDQN(BinnedDQN):
                 self._episode_vector_returns[env_index] = 0.0
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
-    def _next_bins(self, next_q_values: th.Tensor) -> th.Tensor:
-        if self.bootstrap == "lexicographic":
-            return super()._next_bins(next_q_values)
-        # Objective k's candidates are the preferred set of objective k - 1 (all bins for the first objective)
-        preferred = self.q_net.choose(next_q_values).preferred
-        bins = [next_q_values[:, 0].argmax(dim=-1)]
-        for k, candidates in enumerate(preferred, start=1):
-            bins.append(th.where(candidates, next_q_values[:, k], -th.inf).argmax(dim=-1))
-        return th.stack(bins, dim=1)  # (batch, K, D)
-
-    def _rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """:return: the reward vectors times ``reward_scale``, as ``(batch, K, 1)`` to broadcast against each objective's Q"""
-        return replay_data.rewards.unsqueeze(-1) * self.reward_scale
-
-    def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> th.Tensor:
-        # One Huber loss per objective, shape (K,); with quantiles, (batch, K, 1 or D, n_quantiles), a quantile
-        # Huber loss per objective and TD errors of the quantiles' means
-        distributional = self.q_net.n_quantiles is not None
-        if distributional:
-            per_objective = zip(current_q_values.unbind(dim=1), target_q_values.unbind(dim=1), strict=True)
-            losses = th.stack([quantile_huber_loss(current, target) for current, target in per_objective])
-            td_errors = (target_q_values - current_q_values).mean(dim=-1)
-        else:
-            losses = F.smooth_l1_loss(current_q_values, target_q_values, reduction="none").mean(dim=(0, 2))
-            td_errors = target_q_values - current_q_values
-        # The TD-error slack's statistics, from the errors this step computes anyway
-        self.q_net.update_td_error_statistics(td_errors)
-        values = losses.detach().cpu().numpy()
-        if self.lex_update == "joint":
-            self._step_losses.append(values)
-            return losses.sum()
-        if self.lex_update == "weighted":
-            self._step_losses.append(values)
-            weights = getattr(self.q_net, "objective_weights", None)
-            if weights is None:
-                weights = th.ones(self.n_objectives, device=current_q_values.device)
-            shape = (1, -1) + (1,) * (current_q_values.dim() - 2)
-            weighted_loss = quantile_huber_loss if distributional else F.smooth_l1_loss
-            weighted = weighted_loss((weights.view(shape) * current_q_values).sum(dim=1),
-                                     (weights.view(shape) * target_q_values).sum(dim=1))  # fmt: skip
-            self._weighted_losses.append(float(weighted.detach()))
-            return self.objective_loss_weight * losses.sum() + weighted
-        not_below = np.flatnonzero(values >= self.loss_threshold)
-        chosen = int(not_below[0]) if len(not_below) else self.n_objectives - 1
-        masked = np.full_like(values, np.nan)
-        masked[chosen] = values[chosen]
-        self._step_losses.append(masked)
-        return losses[chosen]
-
-    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
-        self._step_losses: list[np.ndarray] = []
-        self._weighted_losses: list[float] = []
-        super().train(gradient_steps, batch_size)
-        for loss in self._weighted_losses:
-            self.logger.record_mean("train/loss_weighted", loss)
-        self.objective_losses = np.stack(self._step_losses)
-        for k, losses in enumerate(self.objective_losses.T, start=1):
-            for loss in losses:
-                trained = not np.isnan(loss)
-                # record_mean skips None: the mean is over the steps that back-propagated objective k
-                self.logger.record_mean(f"train/loss_obj{k}", float(loss) if trained else None)
-                self.logger.record_mean(f"train/update_share_obj{k}", float(trained))
-        if self.q_net.tracks_td_error:
-            for k, rms in enumerate(self.q_net.td_error_rms().tolist(), start=1):
-                self.logger.record(f"train/td_error_rms_obj{k}", rms)
-
     def _setup_learn(
         self,
         total_timesteps: int,
@@ -349,70 +229,95 @@ class LexDQN(BinnedDQN):
     ) -> tuple[int, BaseCallback]:
         resets = reset_num_timesteps or self._last_obs is None  # as OffPolicyAlgorithm decides to reset the env
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-        if resets:
-            self._draw_episode_modes(np.ones(self.n_envs, dtype=bool))
-            if self.lagrangian is not None:
-                self._episode_vector_returns[:] = 0.0
+        if resets and self.lagrangian is not None:
+            self._episode_vector_returns[:] = 0.0
         return result
 
-    def _draw_episode_modes(self, starting: np.ndarray) -> None:
-        """Draws, for the envs whose episodes start, whether they act on the summed values, and whether greedily."""
-        if self.scalarised_exploration == 0:
-            self._scalarised_envs[starting] = False
-        elif starting.any():
-            self._scalarised_envs[starting] = np.random.rand(int(starting.sum())) < self.scalarised_exploration
-        # Before learning_starts the actions are random whatever the draw: such an episode measures nothing
+    def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> tuple[th.Tensor, np.ndarray, float | None]:
+        """
+        :param current_q_values: each objective's value of the taken bins, ``(batch, K, 1)``
+        :param target_q_values: their TD targets, ``(batch, K, 1)``
+        :return: the loss to back-propagate; each objective's Huber loss, NaN where it is not back-propagated; and the
+            weighted term's value (``"weighted"``; else None)
+        """
+        losses = F.smooth_l1_loss(current_q_values, target_q_values, reduction="none").mean(dim=(0, 2))
+        values = losses.detach().cpu().numpy()
+        if self.lex_update == "joint":
+            return losses.sum(), values, None
+        if self.lex_update == "weighted":
+            # The values the agent acts on, sum_k w_k Q_k, against the same sum of the targets
+            weights = getattr(self.q_net, "objective_weights", None)
+            if weights is None:
+                weights = th.ones(self.n_objectives, device=current_q_values.device)
+            weights = weights.view(1, -1, 1)
+            weighted = F.smooth_l1_loss((weights * current_q_values).sum(dim=1), (weights * target_q_values).sum(dim=1))
+            return self.objective_loss_weight * losses.sum() + weighted, values, float(weighted.detach())
+        # The original study's rule: the first objective whose loss is not below the threshold (else the last)
+        not_below = np.flatnonzero(values >= self.loss_threshold)
+        chosen = int(not_below[0]) if len(not_below) else self.n_objectives - 1
+        masked = np.full_like(values, np.nan)
+        masked[chosen] = values[chosen]
+        return losses[chosen], masked, None
 
-    def _on_episodes_end(self, ended: np.ndarray) -> None:
-        self._draw_episode_modes(ended)
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
 
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """:meth:`BinnedDQN.predict`, greedy also in the training episodes drawn by ``lagrangian_greedy_episodes``."""
-        # One forward pass unless the envs mix greedy and exploring episodes (several envs)
-        greedy = self._greedy_envs if self._in_rollout and not deterministic else None
-        if greedy is None or not greedy.any():
-            return super().predict(observation, state, episode_start, deterministic)
-        greedy_action, greedy_state = super().predict(observation, state, episode_start, deterministic=True)
-        if greedy.all():
-            return greedy_action, greedy_state
-        action, state = super().predict(observation, state, episode_start, deterministic)
-        return np.where(greedy.reshape(-1, *([1] * (action.ndim - 1))), greedy_action, action), state
+        losses, objective_losses, weighted_losses = [], [], []
+        for _ in range(gradient_steps):
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            # For n-step replay, discount factor is gamma**n_steps (when no early termination)
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
 
-    def _behaviour_greedy(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: tuple[np.ndarray, ...] | None,
-        episode_start: np.ndarray | None,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        action, state = super()._behaviour_greedy(observation, state, episode_start)
-        if self._in_rollout and self._scalarised_envs.any():
             with th.no_grad():
-                obs_tensor, _ = self.policy.obs_to_tensor(observation)
-                scalar_bins = self.q_net(obs_tensor).sum(dim=1).argmax(dim=-1).cpu().numpy().reshape(action.shape)
-            scalarised = self._scalarised_envs.reshape(-1, *([1] * (action.ndim - 1)))
-            action = np.where(scalarised, scalar_bins, action)
-        return action, state
+                # Double DQN: the online network's lexicographic (or weighted) choice of the next bins, which the target
+                # network values for every objective
+                next_bins = self.q_net.select_bins(self.q_net(replay_data.next_observations))
+                next_q_values = action_values(self.q_net_target(replay_data.next_observations), next_bins)
+                # Every objective's TD target, (batch, K, 1)
+                not_done_discounts = ((1 - replay_data.dones) * discounts).view(-1, 1, 1)
+                target_q_values = replay_data.rewards.unsqueeze(-1) + not_done_discounts * next_q_values
+
+            taken_bins = replay_data.actions.long().view(batch_size, -1)
+            current_q_values = action_values(self.q_net(replay_data.observations), taken_bins)
+            loss, step_losses, weighted = self._loss(current_q_values, target_q_values)
+            # The TD-error slack's statistics, from the errors this step computes anyway
+            self.q_net.update_td_error_statistics(target_q_values - current_q_values)
+            losses.append(loss.item())
+            objective_losses.append(step_losses)
+            weighted_losses += [] if weighted is None else [weighted]
+
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            th.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.max_grad_norm, foreach=True)
+            self.policy.optimizer.step()
+
+        self._n_updates += gradient_steps
+        self.objective_losses = np.stack(objective_losses)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/loss", np.mean(losses))
+        for loss in weighted_losses:
+            self.logger.record_mean("train/loss_weighted", loss)
+        for k, per_step in enumerate(self.objective_losses.T, start=1):
+            for loss in per_step:
+                # record_mean skips None: the mean is over the steps that back-propagated objective k
+                self.logger.record_mean(f"train/loss_obj{k}", None if np.isnan(loss) else float(loss))
+                self.logger.record_mean(f"train/update_share_obj{k}", float(not np.isnan(loss)))
+        if self.q_net.tracks_td_error:
+            for k, rms in enumerate(self.q_net.td_error_rms().tolist(), start=1):
+                self.logger.record(f"train/td_error_rms_obj{k}", rms)
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         # The preferred-set diagnostics: recorded at the rollout steps that computed a greedy action
         self.q_net.last_preferred = None
-        self._in_rollout = True
-        try:
-            actions = super()._sample_action(learning_starts, action_noise, n_envs)
-        finally:
-            self._in_rollout = False
-        if self.scalarised_exploration > 0:
-            self.logger.record_mean("rollout/scalarised_share", float(self._scalarised_envs.mean()))
+        actions = super()._sample_action(learning_starts, action_noise, n_envs)
         if self.q_net.last_preferred is not None:
             for k, size in enumerate(preferred_set_sizes(self.q_net.last_preferred).tolist(), start=1):
                 self.logger.record_mean(f"rollout/preferred_bins_obj{k}", size)
         return actions
 
+    def _excluded_save_params(self) -> list[str]:
+        # The rule is made again from lagrangian_kwargs and lagrangian_state (both saved)
+        return [*super()._excluded_save_params(), "lagrangian"]

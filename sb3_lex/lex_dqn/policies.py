@@ -7,6 +7,8 @@ from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
 from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, BinnedQNetwork
+from sb3_lex.common.checks import check_choice, check_int
+from sb3_lex.common.retired import rejects_retired
 from sb3_lex.common.selection import (
     SELECTION_RULES,
     LexicographicChoice,
@@ -23,7 +25,8 @@ SELECTIONS = (*SELECTION_RULES, "lagrangian")
 DEFAULT_SLACK = 0.01
 DEFAULT_ABSOLUTE_SLACK = 0.0
 DEFAULT_TD_ERROR_SLACK = 1.0
-DEFAULT_TD_ERROR_DECAY = 0.99
+#: the weight of the past in the running mean square of the TD errors (td_error_slack's unit)
+TD_ERROR_DECAY = 0.99
 
 
 class LexQNetwork(BinnedQNetwork):
@@ -48,11 +51,11 @@ class LexQNetwork(BinnedQNetwork):
     :param selection: ``"sequential"`` (default), ``"intersection"`` (the original study's rule) or
         ``"lagrangian"`` (a weighted sum)
     :param absolute_slack: absolute tolerance (>= 0), in units of the objective's Q-values
-    :param td_error_slack: tolerance (>= 0) in units of the objective's running RMS TD error
-    :param td_error_decay: weight of the past in that running mean, in (0, 1): it averages over the last
-        ~``1 / (1 - td_error_decay)`` gradient steps
+    :param td_error_slack: tolerance (>= 0) in units of the objective's running RMS TD error, a mean over about
+        the last ``1 / (1 - TD_ERROR_DECAY)`` gradient steps
     """
 
+    @rejects_retired
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -63,24 +66,15 @@ class LexQNetwork(BinnedQNetwork):
         activation_fn: type[nn.Module] = nn.ReLU,
         normalize_images: bool = True,
         bias: bool = True,
-        layer_norm: bool | str = False,
+        layer_norm: bool = False,
         n_objectives: int = 1,
         slack: SlackSpec = DEFAULT_SLACK,
         selection: str = "sequential",
         absolute_slack: SlackSpec = DEFAULT_ABSOLUTE_SLACK,
         td_error_slack: SlackSpec = DEFAULT_TD_ERROR_SLACK,
-        td_error_decay: float = DEFAULT_TD_ERROR_DECAY,
-        dueling: bool = False,
-        n_quantiles: int | None = None,
-        cvar_quantiles: int | None = None,
-        **network_kwargs: Any,
     ) -> None:
-        if isinstance(n_objectives, bool) or not isinstance(n_objectives, int) or n_objectives < 1:
-            raise ValueError(f"n_objectives must be an int >= 1, got {n_objectives!r}")
-        if selection not in SELECTIONS:
-            raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
-        if not 0.0 < td_error_decay < 1.0:
-            raise ValueError(f"td_error_decay must lie in (0, 1), got {td_error_decay}")
+        check_int("n_objectives", n_objectives, minimum=1)
+        check_choice("selection", selection, SELECTIONS)
         # Checked and expanded to K floats each (the last unused under "sequential"; all unused under "lagrangian")
         slack_rule = "sequential" if selection == "lagrangian" else selection
         self.relative_slacks = per_objective_slacks("slack", slack, n_objectives, slack_rule)
@@ -89,11 +83,10 @@ class LexQNetwork(BinnedQNetwork):
         # Read by q_shape while the parent builds the output layer
         self.n_objectives, self.selection = n_objectives, selection
         self.slack, self.absolute_slack, self.td_error_slack = slack, absolute_slack, td_error_slack
-        self.td_error_decay = td_error_decay
         super().__init__(
             observation_space, action_space, features_extractor, features_dim, net_arch, activation_fn, normalize_images, bias,
-            layer_norm, dueling=dueling, n_quantiles=n_quantiles, cvar_quantiles=cvar_quantiles, **network_kwargs,
-        )
+            layer_norm,
+        )  # fmt: skip
         self.tracks_td_error = any(self.td_error_slacks) and selection != "lagrangian"
         if selection == "lagrangian":
             self.register_buffer("objective_weights", th.ones(n_objectives))
@@ -115,7 +108,7 @@ class LexQNetwork(BinnedQNetwork):
         """:return: each objective's running root mean square TD error, ``(K,)`` (zeros if it is not tracked)"""
         if not self.tracks_td_error:
             return th.zeros(self.n_objectives)
-        return td_error_scale(self.td_error_mean_square, self.td_error_updates, self.td_error_decay)
+        return td_error_scale(self.td_error_mean_square, self.td_error_updates, TD_ERROR_DECAY)
 
     def update_td_error_statistics(self, td_errors: th.Tensor) -> None:
         """
@@ -124,7 +117,7 @@ class LexQNetwork(BinnedQNetwork):
         :param td_errors: ``(batch, K, ...)``, target minus current value
         """
         if self.tracks_td_error:
-            update_td_error_mean_square(self.td_error_mean_square, self.td_error_updates, td_errors, self.td_error_decay)
+            update_td_error_mean_square(self.td_error_mean_square, self.td_error_updates, td_errors, TD_ERROR_DECAY)
             self._refresh_slacks()
 
     def _refresh_slacks(self) -> None:
@@ -164,7 +157,6 @@ class LexQNetwork(BinnedQNetwork):
             selection=self.selection,
             absolute_slack=self.absolute_slack,
             td_error_slack=self.td_error_slack,
-            td_error_decay=self.td_error_decay,
         )
         return data
 
