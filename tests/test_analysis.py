@@ -197,15 +197,17 @@ def test_loads_both_layouts(loaded, runs_folder):
 
 
 def test_fast_reader_matches_tbparse(runs_folder):
+    """The package's one reader against tbparse's SummaryReader (the reference, ~10x slower): the same scalars."""
+    from tbparse import SummaryReader
+
     event_file = _event_file(runs_folder / "logs" / "lex_dqn" / "Ant-v4_1")
-    fast, reference = read_event_file(event_file), read_event_file(event_file, reader="tbparse")
-    assert fast.problem is None and reference.problem is None
-    assert sorted(fast.scalars) == sorted(reference.scalars)
-    for tag, curve in fast.scalars.items():
-        np.testing.assert_array_equal(curve.steps, reference.scalars[tag].steps)
-        np.testing.assert_allclose(curve.values, reference.scalars[tag].values, rtol=1e-6)
-    with pytest.raises(ValueError, match="unknown reader"):
-        read_event_file(event_file, reader="tf")
+    fast = read_event_file(event_file)
+    reference = SummaryReader(str(event_file), pivot=False, event_types={"scalars"}).scalars
+    assert fast.problem is None and sorted(fast.scalars) == sorted(reference["tag"].unique())
+    for tag, group in reference.groupby("tag", sort=False):
+        expected = group.sort_values("step", kind="stable")
+        np.testing.assert_array_equal(fast.scalars[tag].steps, expected["step"].to_numpy())
+        np.testing.assert_allclose(fast.scalars[tag].values, expected["value"].to_numpy(), rtol=1e-6)
 
 
 def test_damaged_event_files_are_reported_and_the_rest_analysed(runs_folder, tmp_path):
@@ -429,21 +431,21 @@ def test_report_command_rejects_bad_options(runs_folder, tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-def test_numpy_fallback_gives_rliable_numbers(monkeypatch):
-    pytest.importorskip("rliable")
-    from sb3_lex.analysis import aggregate
-
-    scores, other = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0], [2.0, 7.0, 1.0, 8.0]
-
-    def estimates():
-        stats = aggregate.aggregate_scores(scores, reps=100)
-        return stats.iqm, stats.mean, stats.median, aggregate.probability_of_improvement(scores, other, reps=100)[0]
-
-    assert aggregate.STATS_BACKEND == "rliable"
-    with_rliable = estimates()
-    monkeypatch.setattr(aggregate, "_rliable_metrics", None)
-    assert estimates() == pytest.approx(with_rliable)
-    assert with_rliable[0] == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))  # IQM: the middle four of eight
+def test_point_estimates_match_rliable():
+    """rliable's metrics (runs x tasks matrices, one task here) as the cross-check of the IQM, the mean and the
+    probability of improvement."""
+    metrics = pytest.importorskip("rliable.metrics")
+    rng = np.random.default_rng(3)
+    cases = [([3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0], [2.0, 7.0, 1.0, 8.0]), ([1.0, 1.0, 2.0], [1.0, 2.0, 2.0, 3.0])]
+    cases.append((list(rng.normal(size=13)), list(rng.normal(0.3, size=7))))
+    for scores, other in cases:
+        x, y = np.asarray(scores).reshape(-1, 1), np.asarray(other).reshape(-1, 1)
+        stats = aggregate_scores(scores, reps=100)
+        assert stats.iqm == pytest.approx(metrics.aggregate_iqm(x)) == interquartile_mean(scores)
+        assert stats.mean == pytest.approx(metrics.aggregate_mean(x))
+        point = probability_of_improvement(scores, other, reps=100)[0]
+        assert point == pytest.approx(metrics.probability_of_improvement(x, y))
+    assert interquartile_mean(cases[0][0]) == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))  # the middle four of eight
 
 
 def test_the_html_page_renders_plain_data():
@@ -547,48 +549,91 @@ def test_session_layout_runs_are_named_like_their_group(session_report):
     assert {"run", "group", "episodes"} <= set(pd.read_csv(out / "tables" / "runs.csv").columns)
 
 
-def test_runs_markdown_has_no_repeated_column_and_no_missing_text(session_report):
+def assert_runs_named_by_their_own_part(header: list[str], rows: list[list[str]], where: str) -> None:
+    """The run column of a runs table a person reads names each run within its group: never its group's label again."""
+    assert "run" in header and "group" in header and len(header) == len(set(header)), f"{where}: {header}"
+    for row in rows:
+        run, group = row[header.index("run")], row[header.index("group")]
+        assert run and group not in run and run != group, f"{where}: run {run!r} of group {group!r}"
+    named = [(row[header.index("group")], row[header.index("run")]) for row in rows]
+    assert len(set(named)) == len(named), f"{where}: two runs of a group named alike: {named}"
+
+
+def html_runs_table(page: str) -> tuple[list[str], list[list[str]]]:
+    [runs] = [table for table in html_tables(page) if table["heading"].startswith("Runs by")]
+    width = len(runs["headers"])
+    return runs["headers"], [runs["cells"][i : i + width] for i in range(0, len(runs["cells"]), width)]
+
+
+def test_runs_markdown_names_session_runs_by_their_seed_and_has_no_missing_text(session_report):
     _, out = session_report
     [(header, rows)] = markdown_tables((out / "tables" / "runs.md").read_text(encoding="utf-8"))
-    assert "group" not in header and len(header) == len(set(header)), header
     assert len(rows) == 2 and all(len(row) == len(header) for row in rows)
-    assert {row[header.index("run")] for row in rows} == {STUDY_BIN, STUDY_LEX}
+    # a session run's folder is its label: its seed names it, its label is in the group column, once
+    assert_runs_named_by_their_own_part(header, rows, "runs.md")
+    assert [row[header.index("run")] for row in rows] == ["seed 0", "seed 0"]
+    assert {row[header.index("group")] for row in rows} == {STUDY_BIN, STUDY_LEX}
     assert [row[header.index("episodes")] for row in rows] == ["\u2014", "\u2014"]  # an em dash, not None
     for name in ("runs", "groups", "improvement", "problems"):
         for _, rows in markdown_tables((out / "tables" / f"{name}.md").read_text(encoding="utf-8")):
             assert_no_missing_text([cell for row in rows for cell in row], f"{name}.md")
 
 
-def test_report_page_has_no_repeated_column_and_no_missing_text(session_report):
+def test_report_page_names_session_runs_by_their_seed_and_has_no_missing_text(session_report):
     _, out = session_report
-    tables = html_tables((out / "report.html").read_text(encoding="utf-8"))
-    runs = [t for t in tables if t["heading"].startswith("Runs by")]
-    assert len(runs) == 1
-    headers = runs[0]["headers"]
-    assert "run" in headers and "group" not in headers and len(headers) == len(set(headers)), headers
-    assert runs[0]["cells"][headers.index("episodes")] == "\u2014"
-    for table in tables:
-        assert_no_missing_text(table["cells"], f"table under {table['heading']!r}")
-
-
-def test_runs_table_keeps_the_group_where_it_differs_from_the_run(runs_folder, tmp_path):
-    out = tmp_path / "report"
-    write_report([runs_folder], out, ReportOptions(metrics=FAST_METRICS, reps=100, formats=["png"], max_paths=0),
-                 jobs=1, progress=False)  # fmt: skip
-    [(header, rows)] = markdown_tables((out / "tables" / "runs.md").read_text(encoding="utf-8"))
-    assert header[:3] == ["rank", "run", "group"]
-    assert_no_missing_text([cell for row in rows for cell in row], "runs.md")
-    # the study run without params has no seed: an em dash
-    seeds = {row[header.index("run")]: row[header.index("seed")] for row in rows}
-    assert seeds[next(name for name in seeds if STUDY_LEX in name)] == "\u2014"
     page = (out / "report.html").read_text(encoding="utf-8")
+    headers, rows = html_runs_table(page)
+    assert_runs_named_by_their_own_part(headers, rows, "the page's runs table")
+    assert [row[headers.index("episodes")] for row in rows] == ["\u2014", "\u2014"]
     for table in html_tables(page):
         assert_no_missing_text(table["cells"], f"table under {table['heading']!r}")
 
 
+def test_runs_table_names_each_run_by_its_own_part(runs_folder, tmp_path):
+    out = tmp_path / "report"
+    report = write_report([runs_folder], out, ReportOptions(metrics=FAST_METRICS, reps=100, formats=["png"], max_paths=0),
+                          jobs=1, progress=False)  # fmt: skip
+    [(header, rows)] = markdown_tables((out / "tables" / "runs.md").read_text(encoding="utf-8"))
+    assert header[:3] == ["rank", "run", "group"]
+    assert_no_missing_text([cell for row in rows for cell in row], "runs.md")
+    assert_runs_named_by_their_own_part(header, rows, "runs.md")
+    by_group: dict[str, set[str]] = {}
+    for row in rows:
+        by_group.setdefault(row[header.index("group")], set()).add(row[header.index("run")])
+    # the package's layout: the run's folder (not named by the label); the study's: its timestamp folder
+    assert by_group[LEX_LABEL] == {"logs/lex_dqn/Ant-v4_1", "logs/lex_dqn/Ant-v4_2", "logs/lex_dqn/Ant-v4_3"}
+    assert by_group[STUDY_LEX] == by_group[STUDY_BIN] == {"2024-01-01_12-00-00"}
+    # the study run without params has no seed: an em dash
+    assert next(row[header.index("seed")] for row in rows if row[header.index("group")] == STUDY_LEX) == "\u2014"
+    # runs.csv keeps each run's whole name
+    assert set(pd.read_csv(out / "tables" / "runs.csv")["run"]) == {run.name for run in report.runs}
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert_runs_named_by_their_own_part(*html_runs_table(page), "the page's runs table")
+    assert "<td>2024-01-01_12-00-00</td>" in page and f"<td>study/{html.escape(STUDY_LEX)}/" not in page  # cards too
+    for table in html_tables(page):
+        assert_no_missing_text(table["cells"], f"table under {table['heading']!r}")
+
+
+def test_readable_runs_table_names_runs_within_their_group():
+    from sb3_lex.analysis.tables import readable_runs_table, run_part
+    from sb3_lex.common.naming import folder_name
+
+    assert run_part(f"study/{STUDY_LEX}/2024-01-01_12-00-00/tb", STUDY_LEX, 0) == "2024-01-01_12-00-00/tb"
+    assert run_part(f"sessions/{STUDY_LEX}", STUDY_LEX, 2) == "seed 2" and run_part(STUDY_LEX, STUDY_LEX, 0) == "seed 0"
+    assert run_part(f"main/{folder_name(LEX_LABEL)}", LEX_LABEL, 3) == "seed 3"  # the label made a folder name
+    assert run_part("logs/Ant-v4_1", LEX_LABEL, 0) == "logs/Ant-v4_1"  # a folder not named by the label
+    runs = [f"a/{LEX_LABEL}/x", f"b/{LEX_LABEL}/x", f"b/{LEX_LABEL}/y", STUDY_BIN]
+    frame = pd.DataFrame({"run": runs, "group": [LEX_LABEL] * 3 + [STUDY_BIN], "seed": [0, 1, 2, None]})
+    # two runs of a group with the same part keep their whole names; a run named by its label, without a seed, is
+    # named by its label, and the group column, then only a repeat of the run column, goes
+    assert list(readable_runs_table(frame)["run"]) == [f"a/{LEX_LABEL}/x", f"b/{LEX_LABEL}/x", "y", STUDY_BIN]
+    assert list(readable_runs_table(frame.iloc[3:])) == ["run", "seed"]
+    assert list(readable_runs_table(frame.iloc[1:3])["run"]) == ["x", "y"]
+
+
 def test_cell_text_and_repeated_columns():
     from sb3_lex.analysis.cells import MISSING, cell_text, drop_repeated_columns
-    from sb3_lex.analysis.report import interval_text
+    from sb3_lex.analysis.tables import interval_text
 
     for missing in (None, float("nan"), np.nan, np.float32("nan"), pd.NA, pd.NaT, "None", "nan", "NaN", "", "  "):
         assert cell_text(missing) == MISSING == "\u2014", missing

@@ -1,12 +1,11 @@
 """
 TensorBoard event files of a resumed run: cut at the checkpoint's step (what the killed attempt logged after it is
-dropped, a record the kill cut short too), and TensorBoard's ``purge_step`` honoured by the report's readers.
+dropped, a record the kill cut short too), and TensorBoard's ``purge_step`` honoured by the report's reader.
 """
 
 from pathlib import Path
 
 import numpy as np
-import pytest
 from torch.utils.tensorboard import SummaryWriter
 
 from sb3_lex.analysis.load import load_run, read_event_file
@@ -34,14 +33,13 @@ def test_event_files_are_cut_at_a_step(tmp_path: Path) -> None:
     assert truncate_event_files(tmp_path / "nowhere", 5) == []
 
 
-@pytest.mark.parametrize("reader", ["fast", "tbparse"])
-def test_the_readers_honour_purge_step(tmp_path: Path, reader: str) -> None:
+def test_the_reader_honours_purge_step(tmp_path: Path) -> None:
     # an attempt killed after step 10 that had a checkpoint at 5, resumed with SummaryWriter(purge_step=6)
     first = _write(tmp_path / "LexDQN_1", range(1, 11), value=0.0)
     second = _write(tmp_path / "LexDQN_1", range(6, 13), purge_step=6, value=100.0)
     other = _write(tmp_path / "test_phase", range(20, 21))  # another TensorBoard run of the run folder: not purged
     assert session_start_steps(second) == [6] and session_start_steps(first) == []
-    run = load_run(tmp_path, [first, second, other], reader=reader)
+    run = load_run(tmp_path, [first, second, other])
     curve = run.scalars["episode/reward"]
     assert curve.steps.tolist() == [*range(1, 6), *range(6, 13), 20]
     np.testing.assert_array_equal(curve.values[:5], np.arange(1, 6))

@@ -1,7 +1,8 @@
 """
 The report page in a real headless browser (Chromium or Chrome): it loads without a script or console error, its
-tables are laid out and visible, no cell reads None or nan, the runs table has no repeated column, every image
-decodes (``naturalWidth > 0``), and a screenshot of it is not blank.
+tables are laid out and visible, no cell reads None or nan, the runs table has no repeated column and names each run
+by its own part (not its group's label again), every image decodes (``naturalWidth > 0``), and a screenshot of it
+is not blank.
 
 The browser runs the page with a checking script put first in its ``<head>`` (it records errors from the start, and
 at ``load`` writes what it found into the DOM as JSON), and ``--dump-dom`` gives the DOM after the scripts ran. No
@@ -167,21 +168,27 @@ def test_tables_are_visible_and_have_no_missing_text(browser_check):
     headers = runs["headers"]
     assert len(headers) == len(set(headers)), headers
     assert "run" in headers and "episodes" in headers
-    # runs of other layouts have groups other than their names: the group column stays, the missing episode counts
-    # of the session runs read as an em dash
+    # the group column stays, each run named by its own part, the missing episode counts of the session runs an em dash
     assert "group" in headers
+    for run, group in zip(runs["cells"][headers.index("run") :: len(headers)],
+                          runs["cells"][headers.index("group") :: len(headers)], strict=True):  # fmt: skip
+        assert group not in run, (run, group)
     episodes = runs["cells"][headers.index("episodes") :: len(headers)]
     assert episodes.count("\u2014") == 2 and len(episodes) == 4
 
 
-def test_session_runs_alone_have_no_group_column(report_page, tmp_path):
+def test_session_runs_alone_are_named_by_their_seed(report_page, tmp_path):
     out = tmp_path / "report"
     write_report([report_page.parents[1] / "runs" / "sessions"], out, ReportOptions(reps=50, formats=["png"], max_paths=0),
                  jobs=1, progress=False)  # fmt: skip
     found = check_in_browser(out / "report.html")
     [runs] = [table for table in found["tables"] if table["heading"].startswith("Runs by")]
-    assert "group" not in runs["headers"] and len(runs["headers"]) == len(set(runs["headers"]))
-    assert {runs["cells"][i * len(runs["headers"]) + runs["headers"].index("run")] for i in range(2)} == {STUDY_BIN, STUDY_LEX}
+    headers = runs["headers"]
+    assert "group" in headers and len(headers) == len(set(headers))
+    rows = [runs["cells"][i * len(headers) : (i + 1) * len(headers)] for i in range(2)]
+    # a session run's folder is its label: the run column names it by its seed, the group column by its label
+    assert [row[headers.index("run")] for row in rows] == ["seed 0", "seed 0"]
+    assert {row[headers.index("group")] for row in rows} == {STUDY_BIN, STUDY_LEX}
     for table in found["tables"]:
         assert not [cell for cell in table["cells"] if cell in MISSING_TEXTS or not cell], table["heading"]
 

@@ -5,7 +5,6 @@ Analysis and report: from TensorBoard logs to grouped, ranked, confidence-bounde
 """
 
 from sb3_lex.analysis.aggregate import (
-    STATS_BACKEND,
     CurveStats,
     Group,
     ScoreStats,
@@ -23,7 +22,6 @@ from sb3_lex.analysis.report import Report, ReportOptions, analyse, write_report
 from sb3_lex.analysis.tags import RunTags, UnsafeFileError, load_params_file, parse_label, tags_from_record
 
 __all__ = [
-    "STATS_BACKEND",
     "Curve",
     "CurveStats",
     "Group",

@@ -1,13 +1,12 @@
 """
 Selection, grouping and statistics across seeds.
 
-Point estimates (mean, IQM, probability of improvement) use rliable's ``metrics`` module when rliable is installed
-(the ``analysis`` extra), and the same formulas with numpy / scipy otherwise; the median over runs is numpy's
-(rliable's ``aggregate_median`` is a median over tasks). Confidence intervals are
-stratified percentile bootstraps computed here with numpy, the method of rliable's ``StratifiedBootstrap``
-(runs resampled with replacement within each stratum, here the env): ``rliable.library`` imports ``arch``, and
-arch 7.2 (the newest that rliable 1.2 accepts) does not import on pandas 3. A group of one run gets its value and
-no interval.
+Point estimates (mean, median over runs, IQM, probability of improvement) are computed with numpy / scipy; the IQM
+and the probability of improvement are rliable's formulas (``tests/test_analysis.py`` checks them against rliable's
+``metrics`` where rliable is installed). Confidence intervals are stratified percentile bootstraps, the method of
+rliable's ``StratifiedBootstrap`` (runs resampled with replacement within each stratum, here the env), done with
+numpy: ``rliable.library`` imports ``arch``, and arch 7.2 (the newest that rliable 1.2 accepts) does not import on
+pandas 3. A group of one run gets its value and no interval.
 """
 
 from __future__ import annotations
@@ -29,7 +28,6 @@ from sb3_lex.analysis.load import Curve, LoadProblem, Run
 from sb3_lex.analysis.tags import parse_objective_names
 
 __all__ = [
-    "STATS_BACKEND",
     "CurveStats",
     "Group",
     "ScoreStats",
@@ -45,13 +43,6 @@ __all__ = [
     "select_runs",
 ]
 
-try:  # rliable's metrics module needs only numpy and scipy
-    from rliable import metrics as _rliable_metrics
-except ImportError:  # pragma: no cover - depends on the install
-    _rliable_metrics = None
-
-#: ``"rliable"`` when rliable's metrics are used for the point estimates, ``"numpy"`` otherwise
-STATS_BACKEND = "rliable" if _rliable_metrics is not None else "numpy"
 X_AXES = ("timesteps", "episodes")
 _CONDITION = re.compile(r"^\s*(?P<key>[^=!<>]+?)\s*(?P<op>==|!=|>=|<=|=|>|<)\s*(?P<value>.*?)\s*$")
 
@@ -294,10 +285,7 @@ def interquartile_mean(scores: np.ndarray | Sequence[float]) -> float:
     :param scores: the scores (any shape, flattened)
     :return: the IQM
     """
-    array = np.asarray(scores, dtype=np.float64)
-    if _rliable_metrics is not None:
-        return float(_rliable_metrics.aggregate_iqm(array.reshape(-1, 1)))
-    return float(scipy.stats.trim_mean(array, proportiontocut=0.25, axis=None))
+    return float(scipy.stats.trim_mean(np.asarray(scores, dtype=np.float64), proportiontocut=0.25, axis=None))
 
 
 def _iqm_rows(samples: np.ndarray) -> np.ndarray:
@@ -386,10 +374,7 @@ def probability_of_improvement(
     x_array, y_array = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     if len(x_array) == 0 or len(y_array) == 0:
         raise ValueError(f"probability_of_improvement needs scores on both sides, got {len(x_array)} and {len(y_array)}")
-    if _rliable_metrics is not None:
-        point = float(_rliable_metrics.probability_of_improvement(x_array.reshape(-1, 1), y_array.reshape(-1, 1)))
-    else:
-        point = float(_improvement(x_array[None], y_array[None])[0])
+    point = float(_improvement(x_array[None], y_array[None])[0])
     if len(x_array) < 2 or len(y_array) < 2:
         return point, math.nan, math.nan
     rng = np.random.default_rng(seed)
@@ -454,14 +439,9 @@ def aggregate_scores(
     if len(array) == 0:
         raise ValueError("aggregate_scores needs at least one score")
     names = list(runs) if runs is not None else [str(i) for i in range(len(array))]
-    # rliable's aggregate_median is the median of per-task means (the mean, with one task): the median over runs is numpy's
-    matrix = array.reshape(-1, 1)
-    mean = float(_rliable_metrics.aggregate_mean(matrix)) if _rliable_metrics is not None else float(np.mean(array))
-    median = float(np.median(array))
     intervals = {name: bootstrap_interval(array, name, reps, confidence, strata, seed) for name in STATISTICS}
-    return ScoreStats(
-        array, names, mean, median, interquartile_mean(array), intervals["mean"], intervals["median"], intervals["iqm"]
-    )
+    mean, median, iqm = float(np.mean(array)), float(np.median(array)), interquartile_mean(array)
+    return ScoreStats(array, names, mean, median, iqm, intervals["mean"], intervals["median"], intervals["iqm"])
 
 
 @dataclass

@@ -82,9 +82,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="a video up to this size goes inline in report.html; a larger one is copied to OUT/videos/ and linked "
         "(0: link every video; default 10)",
     )
-    parser.add_argument(
-        "--reader", choices=["fast", "tbparse"], default="fast", help="event-file reader (tbparse: the reference, slower)"
-    )
     parser.add_argument("--jobs", type=int, default=None, help="loader processes (default: the CPU count)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -126,9 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         options.check()
         check_writable(args.output, "the report's output folder")
-        report = write_report(
-            args.runs, args.output, options, reader=args.reader, jobs=args.jobs, progress=not args.no_progress
-        )
+        report = write_report(args.runs, args.output, options, jobs=args.jobs, progress=not args.no_progress)
     except (ValueError, CommandError) as error:
         print(f"sb3-lex report: error: {error}", file=sys.stderr)
         return getattr(error, "exit_code", 2)

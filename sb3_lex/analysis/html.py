@@ -2,8 +2,8 @@
 One self-contained HTML page: figures inline (base64), tables, groups under their reward tags, the videos of the runs
 (GIF and MP4, inline up to a size), the problems.
 
-The renderer takes plain data, a :class:`Page` that :mod:`sb3_lex.analysis.report` fills (text, numbers, pandas
-frames, figure files), so that it knows nothing of the report's analysis.
+The renderer takes plain data, a :class:`Page` that :func:`sb3_lex.analysis.write.html_page` fills (text, numbers,
+pandas frames, figure files), so that it knows nothing of the report's analysis.
 """
 
 from __future__ import annotations
