@@ -157,6 +157,14 @@ PUBLIC_NAMES = (
 )  # fmt: skip
 
 
+#: the names that sb3_lex.common.callbacks held before checkpoints.py (still importable from both)
+OLD_CHECKPOINT_NAMES = (
+    "RESUME_STATE", "Checkpoint", "ContinuedTensorBoardOutputFormat", "ResumableCheckpointCallback",
+    "continue_tensorboard_run", "env_states", "latest_checkpoint", "load_checkpoint", "load_resume_state",
+    "restore_env_states", "resume", "resume_learning", "saved_num_timesteps", "truncate_monitor_file",
+)  # fmt: skip
+
+
 def test_the_public_names_and_the_old_module_paths_still_import() -> None:
     import sb3_lex
     import sb3_lex.evaluation
@@ -165,10 +173,10 @@ def test_the_public_names_and_the_old_module_paths_still_import() -> None:
 
     assert set(PUBLIC_NAMES) <= set(sb3_lex.__all__)
     assert all(hasattr(sb3_lex, name) for name in sb3_lex.__all__)
-    # the checkpoint names at their old module (YAML callback lists name classes by module), the test phase's command
-    # (the names that lived in sb3_lex.common.callbacks before checkpoints.py; names new since then need no old path)
-    new_names = {"CHECKPOINT_PREFIX", "CheckpointChoice", "checkpoint_problem", "choose_checkpoint"}
-    for name in sorted(set(checkpoints.__all__) - new_names):
-        assert getattr(callbacks, name) is getattr(checkpoints, name)
+    # the checkpoint names at their old modules (YAML callback lists name classes by module): sb3_lex.common.callbacks
+    # before checkpoints.py, sb3_lex.common.checkpoints before resume_state.py and continued_logs.py
+    for name in OLD_CHECKPOINT_NAMES:
+        assert getattr(callbacks, name) is getattr(checkpoints, name), name
+    assert set(checkpoints.__all__) <= set(dir(checkpoints))
     assert sb3_lex.test_phase.main is sb3_lex.evaluation.test_phase.main
     assert sb3_lex.test_phase.run_test_phase is sb3_lex.run_test_phase is sb3_lex.evaluation.run_test_phase

@@ -248,3 +248,49 @@ def test_a_run_stopped_by_a_signal_checkpoints_at_a_rollout_start_and_resumes_ex
     model = load_checkpoint(checkpoint, LexDQN, DummyVecEnv([lambda: Monitor(LexChoiceEnv())]))
     resume_learning(model, TOTAL, callback=[RewardComponentsCallback()], log_interval=4)
     _assert_same_curves(tmp_path / "expected", tmp_path / "stopped")
+
+
+def test_one_naming_rule_and_one_finder_for_every_prefix(tmp_path):
+    import zipfile
+
+    from sb3_lex.common.checkpoints import (
+        Checkpoint,
+        checkpoint_file,
+        checkpoint_problem,
+        choose_checkpoint,
+        parse_checkpoint_file,
+    )
+
+    assert checkpoint_file("rl_model", 300) == "rl_model_300_steps.zip"
+    assert checkpoint_file("run_5", 300, "replay_buffer_") == "run_5_replay_buffer_300_steps.pkl"
+    assert parse_checkpoint_file("run_5_300_steps.zip") == ("run_5", 300)  # a prefix may end in digits
+    assert parse_checkpoint_file("run_5_replay_buffer_300_steps.pkl", "run_5", "replay_buffer_") == ("run_5", 300)
+    for name in ("best_model.zip", "run_5_300_steps.zip.tmp", "run_5_replay_buffer_300_steps.pkl"):
+        assert parse_checkpoint_file(name) is None, name
+    assert parse_checkpoint_file("model_300_steps.zip", "rl_model") is None
+    for prefix in ("model", "rl_model"):  # the callback's default and rl_zoo3's, in one folder
+        for steps in (100, 200):
+            with zipfile.ZipFile(tmp_path / checkpoint_file(prefix, steps), "w") as archive:
+                archive.writestr("data", "{}")
+            for kind in ("replay_buffer_", "resume_state_"):
+                (tmp_path / checkpoint_file(prefix, steps, kind)).write_bytes(pickle.dumps(steps))
+    (tmp_path / checkpoint_file("model", 300)).write_bytes(b"PK\x03\x04 cut short")  # the newest, damaged
+    newest = latest_checkpoint(tmp_path)  # unchecked: the newest zip, with its companions (it has none)
+    assert newest == Checkpoint(tmp_path / "model_300_steps.zip", 300)
+    assert latest_checkpoint(tmp_path, "rl_model") == Checkpoint(
+        tmp_path / "rl_model_200_steps.zip", 200, tmp_path / "rl_model_replay_buffer_200_steps.pkl", None,
+        tmp_path / "rl_model_resume_state_200_steps.pkl",
+    )  # fmt: skip
+    assert Checkpoint.from_zip(tmp_path / "rl_model_200_steps.zip") == latest_checkpoint(tmp_path, "rl_model")
+    choice = choose_checkpoint(tmp_path, name_prefix="model")
+    assert choice.checkpoint == (tmp_path / "model_200_steps.zip", 200)
+    assert [path.name for path, _ in choice.rejected] == ["model_300_steps.zip"]
+    assert choose_checkpoint(tmp_path).checkpoint == (tmp_path / "rl_model_200_steps.zip", 200)
+    # a checkpoint's companions are those of its own prefix
+    (tmp_path / "model_replay_buffer_100_steps.pkl").unlink()
+    assert "model_replay_buffer_100_steps.pkl was not kept" in checkpoint_problem(tmp_path / "model_100_steps.zip", 100)
+    assert checkpoint_problem(tmp_path / "rl_model_100_steps.zip", 100) is None
+    moved = tmp_path / "run" / "checkpoints" / "rl_model_100_steps.zip"  # a run folder's checkpoints/ folder
+    moved.parent.mkdir(parents=True)
+    (tmp_path / "rl_model_100_steps.zip").rename(moved)
+    assert latest_checkpoint(tmp_path / "run", "rl_model").model_path == moved

@@ -11,35 +11,36 @@ The experiment manager of ``sb3-lex train``: rl_zoo3's ``ExperimentManager`` wit
   from its newest checkpoint: the command is the one recorded in ``run.json``, and ``-n`` is the run's total;
 - TensorBoard events inside the run folder by default, and the run record ``run.json`` at its root;
 - ``n_bins`` in the Optuna search (a setting of the ``MultiDiscreteToBox`` env wrapper).
+
+The hyperparameter checks are :mod:`sb3_lex.zoo.hyperparams_checks`.
 """
 
-import collections.abc
 import copy
-import inspect
 import os
-import re
 import shutil
-import types
-import typing
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import optuna
-import rl_zoo3.exp_manager
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
-from rl_zoo3.utils import ALGOS, get_class_by_name
+from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import ProgressBarCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_lex.common.callbacks import RunRecordCallback
 from sb3_lex.common.checkpoints import (
+    CHECKPOINT_PREFIX,
+    Checkpoint,
     ResumableCheckpointCallback,
+    checkpoint_file,
+    glob_escape,
     load_resume_state,
+    parse_checkpoint_file,
     resume_learning,
     saved_num_timesteps,
     truncate_monitor_file,
@@ -48,218 +49,12 @@ from sb3_lex.common.errors import CommandError
 from sb3_lex.common.naming import make_run_record, write_run_record
 from sb3_lex.common.vec_normalize import FastVecNormalize
 from sb3_lex.evaluation.callbacks import LexEvalCallback
+from sb3_lex.zoo.hyperparams_checks import EVAL_NAMESPACE, ZOO_KEYS, check_hyperparams, check_params_types, wrapper_entries
 from sb3_lex.zoo.hyperparams_files import HyperparameterError
 from sb3_lex.zoo.samplers import N_BINS_APPLIES
 
-#: keys of an rl_zoo3 entry that are not constructor arguments (read by ExperimentManager itself)
-ZOO_KEYS = frozenset(
-    {
-        "n_timesteps",
-        "n_envs",
-        "normalize",
-        "normalize_kwargs",
-        "env_wrapper",
-        "vec_env_wrapper",
-        "callback",
-        "frame_stack",
-        "env_kwargs",
-        "monitor_kwargs",
-        "noise_type",
-        "noise_std",
-    }
-)
-#: constructor arguments the command sets itself
-COMMAND_KEYS = {"env": "--env", "seed": "--seed", "verbose": "--verbose", "device": "--device", "tensorboard_log": "-tb"}
 BOX_WRAPPER = "MultiDiscreteToBox"
 OBJECTIVES_WRAPPER = "MultiObjectiveReward"
-_CHECKPOINT = re.compile(r"(?P<prefix>.*)_(?P<steps>\d+)_steps\.zip")
-# rl_zoo3 evaluates string values (policy_kwargs: "dict(activation_fn=nn.ReLU)") in its exp_manager's namespace
-_EVAL_NAMESPACE = vars(rl_zoo3.exp_manager)
-
-
-def constructor_parameters(algo_class: type) -> set[str]:
-    """
-    :param algo_class: an algorithm class
-    :return: the names its constructor accepts, following ``**kwargs`` to the base classes (LexDQN -> BinnedDQN)
-    """
-    names: set[str] = set()
-    for cls in algo_class.__mro__:
-        if "__init__" not in vars(cls):
-            continue
-        parameters = inspect.signature(cls.__init__).parameters.values()
-        names.update(p.name for p in parameters if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and p.name != "self")
-        if not any(p.kind == p.VAR_KEYWORD for p in parameters):
-            break
-    return names
-
-
-def wrapper_entries(spec: Any, key: str, source: str) -> list[tuple[str, dict[str, Any]]]:
-    """
-    :param spec: an ``env_wrapper`` / ``callback`` value: a name, ``{name: kwargs}``, or a list of them
-    :param key: the YAML key, for messages
-    :param source: where the value comes from, for messages
-    :return: ``(name, kwargs)`` per entry
-    """
-    entries = []
-    for item in spec if isinstance(spec, list) else [spec]:
-        if isinstance(item, str):
-            entries.append((item, {}))
-        elif isinstance(item, dict) and len(item) == 1:
-            name, kwargs = next(iter(item.items()))
-            if not isinstance(name, str) or not isinstance(kwargs, dict | None):
-                raise HyperparameterError(f"{source}: {key} entry {item!r} must be 'module.Class: {{kwarg: value}}'")
-            entries.append((name, kwargs or {}))
-        else:
-            raise HyperparameterError(
-                f"{source}: {key} entry {item!r} must be a class name or a one-key mapping 'module.Class: {{kwargs}}'"
-                " (check the indentation)"
-            )
-    return entries
-
-
-def _check_class(name: str, kwargs: dict[str, Any], key: str, source: str, first_argument: bool) -> type:
-    if "." not in name:
-        raise HyperparameterError(f"{source}: {key} {name!r} must be a full name such as 'sb3_lex.MultiDiscreteToBox'")
-    try:
-        cls = get_class_by_name(name)
-    except (ImportError, AttributeError) as error:
-        raise HyperparameterError(f"{source}: {key} {name!r} cannot be imported: {error}") from None
-    try:
-        signature = inspect.signature(cls)
-        signature.bind(None, **kwargs) if first_argument else signature.bind(**kwargs)
-    except TypeError as error:
-        raise HyperparameterError(f"{source}: {key} {name}{kwargs}: {error}") from None
-    except ValueError:  # no signature to check (a builtin)
-        pass
-    return cls
-
-
-def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> None:
-    """
-    Check an rl_zoo3 entry before anything is built: every key is an rl_zoo3 key or a constructor argument of the
-    algorithm, every wrapper and callback imports and takes its keyword arguments, ``policy_kwargs`` is a mapping.
-
-    :param algo: a key of rl_zoo3's ``ALGOS``
-    :param hyperparams: the entry (with the ``-params`` overrides)
-    :param source: where the entry comes from (file and env), for messages
-    :raises HyperparameterError: naming the offending key, what is allowed, and ``source``
-    """
-    allowed = constructor_parameters(ALGOS[algo]) - set(COMMAND_KEYS)
-    for key in hyperparams:
-        if key in COMMAND_KEYS:
-            raise HyperparameterError(f"{source}: {key!r} is set by the command ({COMMAND_KEYS[key]}), not by the YAML")
-        if key not in ZOO_KEYS and key not in allowed:
-            raise HyperparameterError(
-                f"{source}: unknown hyperparameter {key!r} for {algo} ({ALGOS[algo].__name__}); allowed: rl_zoo3's "
-                f"{sorted(ZOO_KEYS)} and the constructor's {sorted(allowed)}"
-            )
-    if "n_timesteps" not in hyperparams:
-        raise HyperparameterError(f"{source}: 'n_timesteps' is missing (the training budget in env steps)")
-    for key in ("env_wrapper", "vec_env_wrapper"):
-        if hyperparams.get(key) is not None:
-            for name, kwargs in wrapper_entries(hyperparams[key], key, source):
-                _check_class(name, kwargs, key, source, first_argument=True)
-    if hyperparams.get("callback") is not None:
-        for name, kwargs in wrapper_entries(hyperparams["callback"], "callback", source):
-            cls = _check_class(name, kwargs, "callback", source, first_argument=False)
-            if not (isinstance(cls, type) and issubclass(cls, BaseCallback)):
-                raise HyperparameterError(f"{source}: callback {name!r} is not an SB3 BaseCallback")
-    policy_kwargs = hyperparams.get("policy_kwargs")
-    if isinstance(policy_kwargs, str):
-        try:
-            policy_kwargs = eval(policy_kwargs, _EVAL_NAMESPACE)  # rl_zoo3 evaluates this string the same way
-        except Exception as error:
-            raise HyperparameterError(f"{source}: policy_kwargs {hyperparams['policy_kwargs']!r}: {error!r}") from None
-    if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
-        raise HyperparameterError(f"{source}: policy_kwargs must be a mapping, got {policy_kwargs!r}")
-
-
-def constructor_annotations(algo_class: type) -> dict[str, Any]:
-    """
-    :param algo_class: an algorithm class
-    :return: the type hints of its constructor's arguments, following ``**kwargs`` to the base classes (the most
-        derived class's hint wins)
-    """
-    hints: dict[str, Any] = {}
-    for cls in algo_class.__mro__:
-        if "__init__" not in vars(cls) or cls is object:
-            continue
-        try:
-            found = typing.get_type_hints(cls.__init__)
-        except Exception:  # hints that do not resolve: nothing is checked for that class
-            found = {}
-        hints.update({key: value for key, value in found.items() if key not in hints and key != "return"})
-        if not any(p.kind == p.VAR_KEYWORD for p in inspect.signature(cls.__init__).parameters.values()):
-            break
-    return hints
-
-
-def value_matches(value: Any, annotation: Any) -> bool:
-    """
-    Whether a hyperparameter value can be what a constructor's type hint asks for, as rl_zoo3 hands it over: a
-    string may stand for a schedule (``"lin_0.001"``), a class or ``policy_kwargs`` (rl_zoo3 converts them), a list
-    for a tuple or sequence; the elements of containers are not checked.
-
-    :param value: the value
-    :param annotation: the type hint
-    :return: False only when the value cannot be of that type
-    """
-    origin, arguments = typing.get_origin(annotation), typing.get_args(annotation)
-    if annotation is Any or annotation is inspect.Parameter.empty:
-        return True
-    if origin in (typing.Union, types.UnionType):
-        return any(value_matches(value, argument) for argument in arguments)
-    if annotation is type(None):
-        return value is None
-    if origin is typing.Literal:
-        return value in arguments
-    if annotation is bool:
-        return isinstance(value, bool)
-    if annotation is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if annotation is float:
-        return isinstance(value, int | float) and not isinstance(value, bool)
-    if annotation is str:
-        return isinstance(value, str)
-    if annotation is type or origin is type or origin is collections.abc.Callable or annotation is collections.abc.Callable:
-        return callable(value) or isinstance(value, str)
-    if origin in (dict, collections.abc.Mapping):
-        return isinstance(value, dict | str)
-    if origin in (tuple, list, collections.abc.Sequence):
-        return isinstance(value, list | tuple)
-    if isinstance(annotation, type):
-        return isinstance(value, (annotation, str))
-    return True
-
-
-def _hint_text(annotation: Any) -> str:
-    text = getattr(annotation, "__name__", None) if isinstance(annotation, type) else None
-    return text or str(annotation).replace("typing.", "").replace("collections.abc.", "")
-
-
-def check_params_types(algo: str, custom: dict[str, Any], source: str) -> None:
-    """
-    Check the ``-params`` values against the algorithm's constructor before anything is built, so that a value the
-    model would reject is named with its key and its origin.
-
-    :param algo: a key of rl_zoo3's ``ALGOS``
-    :param custom: the ``-params`` values (already evaluated by rl_zoo3)
-    :param source: where they come from, for messages
-    :raises HyperparameterError: naming the key, the value, its type and the type the constructor takes
-    """
-    algo_class = ALGOS[algo]
-    hints = constructor_annotations(algo_class)
-    for key, value in custom.items():
-        if key in hints and not value_matches(value, hints[key]):
-            hint = ""
-            if hints[key] is int and isinstance(value, float) and value.is_integer():
-                hint = f" (write {int(value)})"
-            elif isinstance(value, str):
-                hint = " (a string: drop the quotes for a number or a boolean)"
-            raise HyperparameterError(
-                f"{source}: {key}={value!r} is a {type(value).__name__}, but {algo_class.__name__} takes {key} as "
-                f"{_hint_text(hints[key])}{hint}"
-            )
 
 
 def with_n_bins(env_wrapper: Any, n_bins: int) -> list[Any]:
@@ -450,7 +245,7 @@ class LexExperimentManager(ExperimentManager):
                 ResumableCheckpointCallback(
                     save_freq=self.save_freq,
                     save_path=self.save_path,
-                    name_prefix="rl_model",
+                    name_prefix=CHECKPOINT_PREFIX,
                     save_replay_buffer=self.save_replay_buffer,
                     save_vecnormalize=True,
                     keep_replay_buffers=1,
@@ -474,15 +269,14 @@ class LexExperimentManager(ExperimentManager):
             )
 
     # --- continuing a run ----------------------------------------------------------------------------------------
-    def _checkpoint_companion(self, kind: str) -> Path | None:
-        match = _CHECKPOINT.fullmatch(self.trained_agent)
-        if match is None:
-            return None
-        path = Path(f"{match['prefix']}_{kind}_{match['steps']}_steps.pkl")
-        return path if path.is_file() else None
+    @property
+    def _checkpoint(self) -> Checkpoint | None:
+        """The checkpoint ``-i`` names (its companions that exist), None when ``-i`` is not a checkpoint's zip."""
+        return Checkpoint.from_zip(self.trained_agent) if self.continue_training else None
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
-        stats = self._checkpoint_companion("vecnormalize") if self.continue_training else None
+        checkpoint = self._checkpoint
+        stats = None if checkpoint is None else checkpoint.vecnormalize_path
         if stats is None:
             saved_stats = os.path.join(os.path.dirname(self.trained_agent), self.env_name, "vecnormalize.pkl")
             if not self.normalize or os.path.exists(saved_stats):
@@ -564,16 +358,14 @@ class LexExperimentManager(ExperimentManager):
                 f"{self.trained_agent} has trained {model.num_timesteps} steps, the run's whole plan of "
                 f"{self.n_timesteps}: nothing is left to resume (train more with -i {self.trained_agent} -n N)"
             )
-        if _CHECKPOINT.fullmatch(self.trained_agent):
-            buffer = self._checkpoint_companion("replay_buffer")
-        else:
-            buffer = Path(self.trained_agent).parent / "replay_buffer.pkl"
+        checkpoint = self._checkpoint
+        buffer = Path(self.trained_agent).parent / "replay_buffer.pkl" if checkpoint is None else checkpoint.replay_buffer_path
         if buffer is not None and buffer.is_file() and hasattr(model, "load_replay_buffer"):
             print(f"Loading the replay buffer {buffer}")
             model.load_replay_buffer(buffer, truncate_last_traj=self.truncate_last_trajectory)
         elif hasattr(model, "replay_buffer"):
             print(f"{self._why_no_replay_buffer()}: continuing with an empty one")
-        resume_state = self._checkpoint_companion("resume_state")
+        resume_state = None if checkpoint is None else checkpoint.resume_state_path
         if resume_state is not None:
             print(f"Loading the resume state {resume_state} (random generators, envs, callbacks)")
             load_resume_state(model, resume_state)
@@ -583,11 +375,12 @@ class LexExperimentManager(ExperimentManager):
 
     def _why_no_replay_buffer(self) -> str:
         """:return: why ``-i``'s model comes without a replay buffer, naming the file that would hold it"""
-        match = _CHECKPOINT.fullmatch(self.trained_agent)
-        if match is None:
+        parsed = parse_checkpoint_file(Path(self.trained_agent).name)
+        if parsed is None:
             return f"{self.trained_agent} has no replay_buffer.pkl beside it (train with --save-replay-buffer to keep one)"
-        kept = sorted(Path(self.trained_agent).parent.glob(f"{Path(match['prefix']).name}_replay_buffer_*_steps.pkl"))
-        expected = f"{Path(match['prefix']).name}_replay_buffer_{match['steps']}_steps.pkl"
+        prefix, steps = parsed
+        kept = sorted(Path(self.trained_agent).parent.glob(checkpoint_file(glob_escape(prefix), "*", "replay_buffer_")))
+        expected = checkpoint_file(prefix, steps, "replay_buffer_")
         if kept:
             return (
                 f"{self.trained_agent}: its replay buffer {expected} was not kept (only the newest checkpoints keep "
@@ -636,7 +429,7 @@ class LexExperimentManager(ExperimentManager):
         """
         constructor = {key: value for key, value in saved_hyperparams.items() if key not in ZOO_KEYS}
         if isinstance(constructor.get("policy_kwargs"), str):  # rl_zoo3's own files write "dict(net_arch=[64, 64])"
-            constructor["policy_kwargs"] = eval(constructor["policy_kwargs"], _EVAL_NAMESPACE)
+            constructor["policy_kwargs"] = eval(constructor["policy_kwargs"], EVAL_NAMESPACE)
         bins = wrapper_kwargs(self.env_wrapper_spec, BOX_WRAPPER)
         if bins is not None and "n_bins" in bins:
             constructor["n_bins"] = bins["n_bins"]
