@@ -1,5 +1,7 @@
-"""The sb3-lex dispatcher: lazy subcommands, clear errors, the console script."""
+"""The sb3-lex dispatcher: lazy subcommands, clear errors, the console script, the commands' help texts."""
 
+import argparse
+import re
 import shutil
 import subprocess
 import sys
@@ -75,3 +77,73 @@ def test_console_script() -> None:
     result = subprocess.run([script, "grid"], capture_output=True, text=True, check=True)
     lines = result.stdout.splitlines()
     assert len(lines) == 43 and lines[0].startswith("sb3-lex train --algo binned_dqn --env Ant-v4 --grid-point")
+
+
+# --- the help texts -----------------------------------------------------------------------------------------------
+
+#: reST markup that a help text must not show: ``code``, `text` and :role:`target`
+RAW_REST = re.compile(r"``|:\w+:`|(?<![`\w])`[^`\s][^`]*`")
+
+
+def help_problems(parser: argparse.ArgumentParser) -> list[str]:
+    """:return: each option without a help text, without its default (or, when required, without saying so)"""
+    problems = []
+    for action in parser._actions:
+        if isinstance(action, argparse._HelpAction):
+            continue
+        name = "/".join(action.option_strings) or action.dest
+        if not action.help:
+            problems.append(f"{name}: no help text")
+        elif action.option_strings and ("required" if action.required else "default") not in action.help:
+            problems.append(f"{name}: the help does not say {'that it is required' if action.required else 'its default'}")
+    return problems
+
+
+def _train_help(capsys: pytest.CaptureFixture[str]) -> str:
+    from sb3_lex.zoo.commands import train_main
+
+    with pytest.raises(SystemExit) as exit_info:
+        train_main(["--help"])
+    assert exit_info.value.code == 0
+    return capsys.readouterr().out
+
+
+def test_the_help_checks_find_what_is_missing() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--steps", type=int, default=3, help="steps (default: 3)")
+    parser.add_argument("--rate", type=float, default=0.1, help="the rate")
+    parser.add_argument("-o", required=True, help="the output")
+    assert help_problems(parser) == [
+        "--quiet: no help text", "--rate: the help does not say its default", "-o: the help does not say that it is required",
+    ]  # fmt: skip
+    for text in ("``best_model.zip``", ":class:`LexDQN`", ":func:`~sb3_lex.resume`", "`sb3-lex train`"):
+        assert RAW_REST.search(f"the model ({text})"), text
+    assert not RAW_REST.search("the run's best_model.zip (default: $MUJOCO_GL, else egl)")
+
+
+def test_every_option_says_what_it_does_and_its_default() -> None:
+    from sb3_lex.benchmark.cli import build_parser as benchmark_parser
+    from sb3_lex.evaluation.test_phase import build_parser as test_phase_parser
+    from sb3_lex.zoo.commands import _package_options
+    from sb3_lex.zoo.gif import build_parser as gif_parser
+
+    for parser in (benchmark_parser(), test_phase_parser(), gif_parser(), _package_options(with_resume=True)):
+        assert help_problems(parser) == [], parser.prog
+        text = parser.format_help()
+        assert RAW_REST.search(text) is None, f"{parser.prog}: raw reST {RAW_REST.search(text)[0]!r} in its help"
+
+
+def test_train_help_lists_the_package_options_with_rl_zoo3s(capsys: pytest.CaptureFixture[str]) -> None:
+    text = _train_help(capsys)
+    usage, _, rest = text.partition("\n\n")
+    assert usage.startswith("usage: sb3-lex train ")
+    for usage_item in ("[--resume RUN_FOLDER]", "[--grid-point NAME]", "[--grid FILE]", "[--budget BUDGET]", "[--algo "):
+        assert usage_item in " ".join(usage.split()), usage_item
+    # each entry of the options list: "  --name VALUE  help...", its help wrapped over the next lines
+    entries = re.split(r"\n(?=  -)", rest.partition("sb3-lex train's own options:")[2])
+    for option in ("--resume RUN_FOLDER", "--grid-point NAME", "--grid FILE", "--budget BUDGET"):
+        entry = next((" ".join(entry.split()) for entry in entries if entry.startswith(f"  {option} ")), "")
+        assert "(default" in entry, option
+    assert "-i TRAINED_AGENT, --trained-agent TRAINED_AGENT" in rest  # rl_zoo3's options are all there
+    assert RAW_REST.search(text) is None

@@ -60,6 +60,31 @@ def test_agents_are_found_from_run_folders_and_models(runs):
     assert (lex.algo, lex.run_folder, lex.label) == ("lex_dqn", runs["lex_dqn"], "LexDQN [5FWD,HLT,CST]")
 
 
+def test_a_run_folder_gives_its_best_model_by_default(runs, tmp_path, monkeypatch):
+    import shutil
+
+    from sb3_lex.zoo import gif
+
+    run = shutil.copytree(runs["binned_dqn"], tmp_path / "binned_dqn" / "Ant-v4_1")
+    for name in ("best_model.zip", "rl_model_32_steps.zip"):
+        shutil.copyfile(run / "Ant-v4.zip", run / name)
+    assert resolve_agent(run).model_path == run / "best_model.zip"  # as the test phase, not the final <env>.zip
+    assert resolve_agent(run, "final").model_path == run / "Ant-v4.zip"
+    assert resolve_agent(run, "rl_model_32_steps.zip").model_path == run / "rl_model_32_steps.zip"
+    assert resolve_agent(run / "Ant-v4.zip").model_path == run / "Ant-v4.zip"  # a model given is that model
+    with pytest.raises(CommandError, match=r"--model: expected best or final, or the file name of a model \.zip"):
+        resolve_agent(run, "latest")
+    with pytest.raises(CommandError, match=r"has no rl_model_64_steps\.zip .*give one of its models: Ant-v4\.zip, best"):
+        resolve_agent(run, "rl_model_64_steps.zip")
+    given = []
+    monkeypatch.setattr(gif, "make_gif", lambda agents, output, **kwargs: given.append(kwargs["model"]) or 1 / 0)
+    for argv, model in (([], "best"), (["--model", "final"], "final")):
+        with pytest.raises(ZeroDivisionError):
+            gif.main([str(run), "-o", str(tmp_path / "a.gif"), *argv])
+        assert given.pop() == model
+    assert "(default: best)" in " ".join(gif.build_parser().format_help().split())
+
+
 def test_two_agents_side_by_side(runs, gl, tmp_path):
     from PIL import Image
 

@@ -1,5 +1,5 @@
 """
-sb3-lex benchmark: train every point of a grid with every seed, each run one `sb3-lex train`, then its test phase,
+sb3-lex benchmark: train every point of a grid with every seed, each run one sb3-lex train, then its test phase,
 then the report of all of them (sb3-lex report).
 
     sb3-lex benchmark GRID --seeds 0-4 -o runs/                      # every core of this machine, one run each
@@ -39,30 +39,38 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("grid", help=f"the grid file, or one of the package's: {', '.join(GRID_ALIASES)}")
     parser.add_argument("--seeds", default="0", help="seeds: 0-4, 0,3,7 or a mix (default: 0)")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="the output folder (a folder per run)")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="the output folder, a folder per run (required)")
     budget = parser.add_mutually_exclusive_group()
-    budget.add_argument("--timesteps", type=int, default=None, help="train every run this many env steps")
-    budget.add_argument("--episodes", type=int, default=None, help="train every run this many episodes")
+    budget.add_argument("--timesteps", type=int, default=None,
+                        help="train every run this many env steps (default: the grid budget's)")
+    budget.add_argument("--episodes", type=int, default=None,
+                        help="train every run this many episodes (default: the grid budget's)")
     parser.add_argument("--budget", default=None, help="a budget of the grid file (default: episodes, else its first)")
     parser.add_argument("--test-episodes", type=int, default=None, help="test-phase episodes (default: the budget's)")
     parser.add_argument("--points", default=None,
-                        help="only the grid points whose name (or folder name) matches this regular expression")
+                        help="only the grid points whose name (or folder name) matches this regular expression "
+                        "(default: every point)")
     parser.add_argument("--checkpoint-every", type=int, default=DEFAULT_CHECKPOINT_EVERY,
                         help="env steps between checkpoints: what a killed run loses at most "
-                        f"(default {DEFAULT_CHECKPOINT_EVERY})")
+                        f"(default: {DEFAULT_CHECKPOINT_EVERY})")
     parser.add_argument("--train-args", default="",
-                        help='more sb3-lex train arguments for every run, e.g. "--eval-freq 20000"')
-    parser.add_argument("--executor", choices=("local", "ray"), default="local")
+                        help='more sb3-lex train arguments for every run, e.g. "--eval-freq 20000" (default: none)')
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="local: a pool of processes on this machine; ray: Ray tasks (default: local)")
     parser.add_argument("--workers", type=int, default=None,
-                        help="runs at once (local; default: the CPU count) or the CPUs of a local Ray")
-    parser.add_argument("--address", default=None, help="the Ray cluster to join (auto, HOST:PORT, ray://HOST:PORT)")
-    parser.add_argument("--cpus-per-run", type=float, default=1.0, help="the CPU request of a run's Ray task (default 1)")
-    parser.add_argument("--max-retries", type=int, default=3, help="Ray: how often a task whose worker died is rerun")
-    parser.add_argument("--ray-dashboard", action="store_true", help="start the dashboard of a local Ray (on localhost)")
-    parser.add_argument("--dry-run", action="store_true", help="list the runs and their commands; run nothing")
-    parser.add_argument("--no-report", action="store_true", help="do not write the report at the end")
-    parser.add_argument("--report-args", default="", help='more sb3-lex report arguments, e.g. "--group-by algo objectives"')
-    parser.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines (default 30)")
+                        help="runs at once (local) or the CPUs of a local Ray (default: the CPU count)")
+    parser.add_argument("--address", default=None,
+                        help="the Ray cluster to join: auto, HOST:PORT or ray://HOST:PORT (default: none, a local Ray)")
+    parser.add_argument("--cpus-per-run", type=float, default=1.0, help="the CPU request of a run's Ray task (default: 1)")
+    parser.add_argument("--max-retries", type=int, default=3,
+                        help="Ray: how often a task whose worker died is rerun (default: 3)")
+    parser.add_argument("--ray-dashboard", action="store_true",
+                        help="start the dashboard of a local Ray, on localhost (default: off)")
+    parser.add_argument("--dry-run", action="store_true", help="list the runs and their commands; run nothing (default: off)")
+    parser.add_argument("--no-report", action="store_true", help="do not write the report at the end (default: off)")
+    parser.add_argument("--report-args", default="",
+                        help='more sb3-lex report arguments, e.g. "--group-by algo objectives" (default: none)')
+    parser.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines (default: 30)")
     return parser  # fmt: skip
 
 

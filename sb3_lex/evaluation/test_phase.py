@@ -17,6 +17,7 @@ import json
 import math
 import os
 import pickle
+import re
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
@@ -39,9 +40,13 @@ from sb3_lex.common.wrappers import MultiDiscreteToBox
 from sb3_lex.evaluation.cutoffs import CUTOFFS, InactivityTermination, episode_cutoff, wrap_cutoffs
 
 __all__ = [
+    "BEST_MODEL",
     "DEFAULT_TEST_EPISODES",
+    "RUN_MODELS",
     "TEST_PHASE_FOLDER",
     "NoModelError",
+    "build_parser",
+    "find_model",
     "main",
     "make_test_env",
     "play_test_episodes",
@@ -51,6 +56,10 @@ __all__ = [
 #: episodes of the test phase, as in the original study
 DEFAULT_TEST_EPISODES = 200
 TEST_PHASE_FOLDER = "test_phase"
+#: the best model of a run folder, by evaluation (:class:`~sb3_lex.evaluation.LexEvalCallback`)
+BEST_MODEL = "best_model.zip"
+#: the models of a run folder by name: its best one and its final one (``<env>.zip``)
+RUN_MODELS = ("best", "final")
 
 
 def make_test_env(
@@ -204,14 +213,27 @@ class NoModelError(FileNotFoundError):
     """A run folder without the model its test phase plays (``best_model.zip``, ``<env>.zip``)."""
 
 
-def _find_model(run_folder: Path, record: dict[str, Any]) -> Path:
-    for candidate in (run_folder / "best_model.zip", run_folder / f"{record.get('env')}.zip"):
-        if candidate.is_file():
-            return candidate
-    raise NoModelError(
-        f"{run_folder} has neither best_model.zip nor {record.get('env')}.zip (has its training finished?): "
-        "give the model with --model PATH.zip"
-    )
+def find_model(run_folder: str | os.PathLike, env_id: str | None, which: str = "best") -> Path:
+    """
+    The model of a run folder that the test phase plays (and ``sb3-lex gif`` shows).
+
+    :param run_folder: the run folder
+    :param env_id: the run's env (its final model is ``<env>.zip``)
+    :param which: ``"best"``: :data:`BEST_MODEL`, else (a run without evaluations) the final model; ``"final"``: the
+        final model; or the file name of a model of the folder (``rl_model_<steps>_steps.zip``)
+    :return: the model's zip
+    :raises NoModelError: when the run has no such model
+    :raises ValueError: for a ``which`` that is neither one of :data:`RUN_MODELS` nor the file name of a ``.zip``
+    """
+    folder, final = Path(run_folder), f"{env_id}.zip"
+    if which not in RUN_MODELS and not (which.endswith(".zip") and Path(which).name == which):
+        raise ValueError(f"expected {' or '.join(RUN_MODELS)}, or the file name of a model .zip; got {which!r}")
+    names = {"best": [BEST_MODEL, final], "final": [final]}.get(which, [which])
+    for name in names:
+        if (folder / name).is_file():
+            return folder / name
+    missing = f"neither {BEST_MODEL} nor {final}" if which == "best" else f"no {names[0]}"
+    raise NoModelError(f"{folder} has {missing} (has its training finished?)")
 
 
 def _find_vec_normalize(run_folder: Path, record: dict[str, Any]) -> Path | None:
@@ -232,9 +254,9 @@ def run_test_phase(
     device: str = "auto",
 ) -> dict[str, Any]:
     """
-    The test phase of a run: load its model (``best_model.zip`` by default, else ``<env>.zip``), rebuild its env
-    from ``run.json`` (env, objectives; the bins from the model's action space), run ``n_episodes`` greedy episodes
-    with the cut-offs and write ``<run_folder>/test_phase/``.
+    The test phase of a run: load its model (``best_model.zip`` by default, else ``<env>.zip``: :func:`find_model`),
+    rebuild its env from ``run.json`` (env, objectives; the bins from the model's action space), run ``n_episodes``
+    greedy episodes with the cut-offs and write ``<run_folder>/test_phase/``.
 
     :param run_folder: the run folder (with ``run.json``)
     :param model_path: the model to test; None: the run's best model
@@ -255,7 +277,10 @@ def run_test_phase(
     algo = record.get("algo")
     if algo not in ALGOS:
         raise ValueError(f"{folder / RUN_RECORD_FILE} names algo {algo!r}; the test phase loads {sorted(ALGOS)}")
-    path = Path(model_path) if model_path is not None else _find_model(folder, record)
+    try:
+        path = Path(model_path) if model_path is not None else find_model(folder, record.get("env"))
+    except NoModelError as error:
+        raise NoModelError(f"{error}: give the model with --model PATH.zip") from None
     if not path.is_file():
         raise NoModelError(f"the model {path} does not exist")
     model = ALGOS[algo].load(path, device=device)
@@ -293,6 +318,35 @@ def run_test_phase(
     return summary
 
 
+def _plain(text: str) -> str:
+    """:return: reST text as plain text (````code````, ``:role:`target``` and ```text```, their marks dropped)"""
+    text = re.sub(r":\w+:`~?([^`<]*?)\s*(?:<[^>]*>)?`", r"\1", text)
+    return re.sub(r"``(.+?)``|`([^`]+)`", lambda match: match[1] or match[2], text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the parser of ``sb3-lex test-phase``"""
+    parser = argparse.ArgumentParser(
+        prog="sb3-lex test-phase", description=_plain(__doc__ or ""), formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("run_folder", type=Path, help="the run folder (with run.json)")
+    parser.add_argument("--model", type=Path, default=None,
+                        help=f"the model's zip (default: the run's {BEST_MODEL}, else its <env>.zip)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_TEST_EPISODES,
+                        help=f"the number of greedy episodes (default: {DEFAULT_TEST_EPISODES}, as the original study)")
+    parser.add_argument("--patience", type=int, default=2,
+                        help="identical consecutive actions that end an episode (default: 2)")
+    parser.add_argument("--no-inactivity", action="store_true",
+                        help="do not cut inactive episodes (default: off, inactive episodes are cut)")
+    parser.add_argument("--reward-ceiling", type=float, default=None,
+                        help="the return that ends an episode (default: none)")
+    parser.add_argument("--max-episode-steps", type=int, default=None,
+                        help="the test phase's step cap (default: none, the env's own time limit only)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the first episode (default: run seed + 2000)")
+    parser.add_argument("--device", default="auto", help="the torch device of the model (default: auto)")
+    return parser  # fmt: skip
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """
     The ``test-phase`` command.
@@ -300,18 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: the arguments (default: ``sys.argv[1:]``)
     :return: the exit status
     """
-    parser = argparse.ArgumentParser(
-        prog="sb3-lex test-phase", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("run_folder", type=Path, help="the run folder (with run.json)")
-    parser.add_argument("--model", type=Path, default=None, help="the model's zip (default: best_model.zip of the run)")
-    parser.add_argument("--episodes", type=int, default=DEFAULT_TEST_EPISODES)
-    parser.add_argument("--patience", type=int, default=2, help="identical consecutive actions that end an episode")
-    parser.add_argument("--no-inactivity", action="store_true", help="do not cut inactive episodes")
-    parser.add_argument("--reward-ceiling", type=float, default=None, help="the return that ends an episode")
-    parser.add_argument("--max-episode-steps", type=int, default=None, help="the test phase's step cap")
-    parser.add_argument("--seed", type=int, default=None, help="seed of the first episode (default: run seed + 2000)")
-    parser.add_argument("--device", default="auto")
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")

@@ -16,10 +16,10 @@ import difflib
 import functools
 import importlib
 import itertools
-import json
 import runpy
 import sys
 import traceback
+import types
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -144,16 +144,32 @@ def _model_lookup_errors(command: str) -> Iterator[None]:
         ) from None
 
 
-def _grid_parser() -> argparse.ArgumentParser:
+def _package_options(with_resume: bool = False) -> argparse.ArgumentParser:
+    """
+    The options that ``sb3-lex train`` adds to rl_zoo3's, as a parent parser.
+
+    :param with_resume: with ``--resume`` too (for the help: ``--resume`` itself is read before, by its exact name)
+    :return: the parser (no ``-h``)
+    """
     parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--grid-point", default=None)
-    parser.add_argument("--grid", default=str(HYPERPARAMS_DIR / "grid_original.yml"))
-    parser.add_argument("--budget", default="episodes")
-    return parser
+    group = parser.add_argument_group("sb3-lex train's own options")
+    if with_resume:
+        group.add_argument(
+            "--resume", metavar="RUN_FOLDER", default=None,
+            help="finish an interrupted run's planned budget in its own folder, from its newest checkpoint (or the "
+            "rl_model_<steps>_steps.zip given), with the command recorded in its run.json; takes no other option "
+            "(default: none, a new run)",
+        )
+    group.add_argument("--grid-point", metavar="NAME", default=None,
+                       help="train this point of the grid (list them with: sb3-lex grid) (default: none)")
+    group.add_argument("--grid", metavar="FILE", default=str(HYPERPARAMS_DIR / "grid_original.yml"),
+                       help="the grid file of --grid-point (default: the original study's, grid_original.yml)")
+    group.add_argument("--budget", metavar="BUDGET", default="episodes",
+                       help="the grid's budget for --grid-point: episodes or timesteps (default: episodes)")
+    return parser  # fmt: skip
 
 
-TRAIN_HELP = """
-sb3-lex train: rl_zoo3's train with the package's algorithms (binned_dqn, lex_dqn) and SB3's.
+TRAIN_HELP = """sb3-lex train: rl_zoo3's train with the package's algorithms (binned_dqn, lex_dqn) and SB3's.
   Hyperparameters: zoo_hyperparams/<algo>.yml (or -conf FILE), overridden by -params key:value ...
   -i PATH.zip -n N trains N more steps from that model (rl_zoo3's -i): timestep count, schedules, episode count
     and TensorBoard curve go on, in a new run folder.
@@ -161,8 +177,30 @@ sb3-lex train: rl_zoo3's train with the package's algorithms (binned_dqn, lex_dq
     from its newest checkpoint (--save-freq), with the command recorded in its run.json.
   --grid-point NAME [--grid FILE] [--budget episodes|timesteps]: train one point of the original grid
     (list them with: sb3-lex grid).
-rl_zoo3's options follow.
-"""
+rl_zoo3's options are listed under "options", the package's own under "sb3-lex train's own options"."""
+
+
+class _TrainHelpParser(argparse.ArgumentParser):
+    """rl_zoo3's train parser, for ``--help``: named ``sb3-lex train``, with the package's options and preamble."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("prog", "sb3-lex train")
+        kwargs.setdefault("description", TRAIN_HELP)
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        kwargs["parents"] = [*kwargs.get("parents", []), _package_options(with_resume=True)]
+        super().__init__(*args, **kwargs)
+
+
+@contextmanager
+def _train_help() -> Iterator[None]:
+    """rl_zoo3's ``train()`` builds its parser with ``argparse.ArgumentParser()``: for the help, this one's subclass."""
+    from rl_zoo3 import train as zoo_train
+
+    module = types.ModuleType("argparse")
+    module.__dict__.update(vars(argparse))
+    module.ArgumentParser = _TrainHelpParser  # type: ignore[attr-defined]
+    with _patched(zoo_train, "argparse", module):
+        yield
 
 
 def train_main(argv: list[str] | None = None) -> int:
@@ -180,14 +218,13 @@ def train_main(argv: list[str] | None = None) -> int:
     from sb3_lex.zoo.experiment import LexExperimentManager
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    if any(arg in ("-h", "--help") for arg in argv):
-        print(TRAIN_HELP)
+    wants_help = any(arg in ("-h", "--help") for arg in argv)
     register()
     run_folder = None
     if _option(argv, "--resume") is not None or "--resume" in argv:
         run_folder, argv = _resume_command(argv)
     command = _planned_command(argv)
-    grid_args, argv = _grid_parser().parse_known_args(argv)
+    grid_args, argv = _package_options().parse_known_args(argv)
     check_params_values(argv)
     if "-h" not in argv and "--help" not in argv:
         check_env(argv)
@@ -216,7 +253,11 @@ def train_main(argv: list[str] | None = None) -> int:
         LexExperimentManager, grid_point=grid_point, command=command, run_folder=run_folder, resume=run_folder is not None
     )
     with _argv("sb3-lex train", argv), _patched(zoo_train, "ExperimentManager", manager):
-        zoo_train.train()
+        if wants_help:
+            with _train_help():
+                zoo_train.train()
+        else:
+            zoo_train.train()
     return 0
 
 
@@ -254,7 +295,8 @@ def _resume_command(argv: Sequence[str]) -> tuple[Path, list[str]]:
     :raises CommandError: for another option beside ``--resume``, a path that is no run folder or checkpoint, a run
         without recorded command or without a checkpoint that can be resumed from
     """
-    from sb3_lex.common.checkpoints import CHECKPOINT_PREFIX, checkpoint_problem, choose_checkpoint
+    from sb3_lex.common.checkpoints import CHECKPOINT_PREFIX, checkpoint_problem, choose_checkpoint, parse_checkpoint_file
+    from sb3_lex.common.naming import RUN_RECORD_FILE, read_run_record
 
     target = _option(argv, "--resume")
     others = _without_options(argv, ["--resume"])
@@ -266,10 +308,10 @@ def _resume_command(argv: Sequence[str]) -> tuple[Path, list[str]]:
     path = Path(target)
     if path.is_file() and path.suffix == ".zip":
         folder = path.parent
-        steps = path.name[len(CHECKPOINT_PREFIX) + 1 : -len("_steps.zip")]
-        if not (path.name.startswith(CHECKPOINT_PREFIX + "_") and path.name.endswith("_steps.zip") and steps.isdigit()):
+        parsed = parse_checkpoint_file(path.name, CHECKPOINT_PREFIX)
+        if parsed is None:
             raise CommandError(f"--resume {target}: not a checkpoint ({CHECKPOINT_PREFIX}_<steps>_steps.zip) nor a run folder")
-        problem = checkpoint_problem(path, int(steps), need_replay_buffer=False)
+        problem = checkpoint_problem(path, parsed[1], need_replay_buffer=False)
         if problem is not None:
             raise CommandError(f"--resume {target}: {problem}")
         checkpoint = path
@@ -286,11 +328,12 @@ def _resume_command(argv: Sequence[str]) -> tuple[Path, list[str]]:
             print(f"Not resuming from {rejected.name}: {reason}")
     else:
         raise CommandError(f"--resume {target}: no such run folder or checkpoint")
-    record_path = folder / "run.json"
+    record_path = folder / RUN_RECORD_FILE
     try:
-        command = json.loads(record_path.read_text()).get("command")
+        record = read_run_record(folder)
     except (OSError, ValueError) as error:
         raise CommandError(f"--resume {target}: cannot read the run's record {record_path} ({error})") from None
+    command = record.get("command") if isinstance(record, dict) else None
     if not isinstance(command, list):
         raise CommandError(
             f"--resume {target}: {record_path} records no command (a run of an older sb3-lex); continue it with "

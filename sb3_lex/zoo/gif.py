@@ -10,8 +10,10 @@
 runs/main/ant_walking.gif``), the GIF is on the report's page too.
 
 Each agent is a run folder of ``sb3-lex train`` (rl_zoo3's ``logs/<algo>/<env>_<n>/``) or of ``sb3-lex benchmark``
-(``runs/<grid>/<point>__s<seed>/``), or a model ``.zip`` inside one (``best_model.zip``, ``rl_model_<N>_steps.zip``;
-the folder's ``<env>.zip`` otherwise). The env is built as ``sb3-lex enjoy`` builds it: the run's
+(``runs/<grid>/<point>__s<seed>/``), or a model ``.zip`` inside one (``rl_model_<N>_steps.zip``, ...). A run folder
+gives its best model, ``best_model.zip``, as the test phase does (its final ``<env>.zip`` when it has none: a run
+without evaluations); ``--model final`` takes the final ``<env>.zip``, ``--model NAME.zip`` that file of each run
+folder. The env is built as ``sb3-lex enjoy`` builds it: the run's
 ``<env>/config.yml`` (its ``env_wrapper``: ``MultiDiscreteToBox`` and the reward wrapper), its ``args.yml`` env
 kwargs, its saved ``VecNormalize`` statistics; the model is loaded without its replay buffer.
 
@@ -25,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import math
 import os
 import sys
@@ -39,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from sb3_lex.common.errors import CommandError
+from sb3_lex.common.naming import read_run_record
 
 __all__ = [
     "GL_BACKENDS",
@@ -110,21 +112,38 @@ def _env_folders(run: Path) -> list[Path]:
 
 
 def _read_record(run: Path) -> dict[str, Any]:
-    record_path = run / "run.json"
-    if not record_path.is_file():
-        return {}
+    """The run's ``run.json`` (:func:`~sb3_lex.common.naming.read_run_record`), empty when it has none (rl_zoo3's own runs)."""
     try:
-        record = json.loads(record_path.read_text(encoding="utf-8"))
+        record = read_run_record(run)
+    except FileNotFoundError:
+        return {}
     except (ValueError, OSError) as error:
-        raise CommandError(f"{record_path}: not a readable run record ({error})") from None
+        raise CommandError(f"{run / 'run.json'}: not a readable run record ({error})") from None
     return record if isinstance(record, dict) else {}
 
 
-def resolve_agent(path: str | os.PathLike[str]) -> Agent:
+def _model_of(run: Path, env_id: str, model: str, given: str) -> Path:
+    """The model of a run folder that ``--model`` names (see :func:`resolve_agent`)."""
+    from sb3_lex.evaluation.test_phase import NoModelError, find_model
+
+    try:
+        return find_model(run, env_id, model)
+    except ValueError as error:
+        raise CommandError(f"--model: {error}") from None
+    except NoModelError as error:
+        models = sorted(p.name for p in run.glob("*.zip"))
+        others = f"; give one of its models: {', '.join(models)}" if models else " (and no other .zip)"
+        raise CommandError(f"agent {given!r}: {error}{others}") from None
+
+
+def resolve_agent(path: str | os.PathLike[str], model: str = "best") -> Agent:
     """
     Find the model, the algorithm and the env of an agent.
 
     :param path: a run folder (``run.json`` and/or ``<env>/config.yml``, ``<env>.zip``), or a model ``.zip`` in one
+    :param model: which model of a run folder: ``"best"`` (``best_model.zip``, as the test phase; the final
+        ``<env>.zip`` when the run has none), ``"final"`` (``<env>.zip``), or the name of a ``.zip`` in the folder;
+        a ``path`` that is a model ``.zip`` is that model
     :return: the agent
     :raises CommandError: naming the path and what is missing (no such path, not a run folder, no model, an algorithm
         that cannot be told)
@@ -164,18 +183,12 @@ def resolve_agent(path: str | os.PathLike[str]) -> Agent:
             f"agent {str(path)!r}: cannot tell its algorithm ({algo!r}; run.json has no known 'algo' and the folder is not"
             f" under <algo>/); algorithms: {', '.join(sorted(ALGOS))}"
         )
-    model = given if given.is_file() else run / f"{env_id}.zip"
-    if not model.is_file():
-        models = sorted(p.name for p in run.glob("*.zip"))
-        raise CommandError(
-            f"agent {str(path)!r}: no model {model.name} in {run}"
-            + (f"; give one of its models: {', '.join(models)}" if models else " (and no other .zip)")
-        )
+    model_path = given if given.is_file() else _model_of(run, env_id, model, str(path))
     algo_name = getattr(ALGOS[algo], "__name__", algo)
     tags = record.get("tags") if isinstance(record.get("tags"), dict) else {}
     reward = tags.get("reward") or record.get("objectives")  # "[5FWD,HLT,CST]", "[ENV]" (the env's own reward)
     label = f"{algo_name} {reward}" if isinstance(reward, str) and reward else algo_name
-    return Agent(model, run, algo, env_id, label)
+    return Agent(model_path, run, algo, env_id, label)
 
 
 # --- the GL backend -------------------------------------------------------------------------------------------------
@@ -409,6 +422,7 @@ def make_gif(
     seed: int = 0,
     gl: str | None = None,
     camera: str = "follow",
+    model: str = "best",
 ) -> GifResult:
     """
     Play each agent greedily for ``steps`` steps from the same seed and write their frames side by side.
@@ -423,9 +437,10 @@ def make_gif(
     :param seed: the env seed (the same for every agent)
     :param gl: the MuJoCo GL backend, one of :data:`GL_BACKENDS` (default: ``$MUJOCO_GL``, else ``egl``)
     :param camera: ``"follow"`` (the camera looks at the agent's root body) or ``"fixed"`` (the env's camera)
+    :param model: the model of each run folder: ``"best"``, ``"final"`` or a zip's name (see :func:`resolve_agent`)
     :return: what was written
-    :raises CommandError: for a bad agent path, label count, number, size, output suffix, camera or GL backend, or a
-        backend that cannot render here
+    :raises CommandError: for a bad agent path, label count, number, size, output suffix, camera, model or GL backend,
+        or a backend that cannot render here
     """
     if not agents:
         raise CommandError("give at least one agent (a run folder or a model .zip)")
@@ -442,7 +457,7 @@ def make_gif(
     width, height = size
     if width < 16 or height < 16 + _LABEL_BAND:
         raise CommandError(f"size {width}x{height}: a panel needs at least 16x{16 + _LABEL_BAND} pixels")
-    resolved = [agent if isinstance(agent, Agent) else resolve_agent(agent) for agent in agents]
+    resolved = [agent if isinstance(agent, Agent) else resolve_agent(agent, model) for agent in agents]
     backend = gl or os.environ.get("MUJOCO_GL") or "egl"
     needs_gl = any(_is_mujoco(agent.env_id) for agent in resolved)
     if needs_gl:
@@ -521,7 +536,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "agents", nargs="+", metavar="RUN_OR_MODEL", help="run folders of sb3-lex train / benchmark, or model .zip in them"
     )
-    parser.add_argument("-o", "--output", required=True, help="the .gif (or .mp4) to write")
+    parser.add_argument(
+        "--model",
+        default="best",
+        metavar="best|final|NAME.zip",
+        help="the model of each run folder: best (best_model.zip, as the test phase; <env>.zip when the run has none), "
+        "final (<env>.zip) or NAME.zip, that file of the folder (default: best); an agent given as a .zip is that model",
+    )
+    parser.add_argument("-o", "--output", required=True, help="the .gif (or .mp4) to write (required)")
     parser.add_argument("--labels", nargs="+", default=None, help="one label per agent (default: algorithm and objectives)")
     parser.add_argument("--steps", type=int, default=300, help="env steps per agent (default 300)")
     parser.add_argument("--every", type=int, default=2, help="keep one frame every N steps (default 2)")
@@ -557,6 +579,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         gl=args.gl,
         camera=args.camera,
+        model=args.model,
     )
     parts = []
     for label, end, moved in zip(result.labels, result.ended, result.forward, strict=True):
