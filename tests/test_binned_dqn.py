@@ -9,8 +9,8 @@ from stable_baselines3.common.envs import IdentityEnv, IdentityEnvMultiDiscrete
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import ConstantSchedule
 
-from sb3_lex import BinnedDQN, LexDQN, MultiDiscreteToBox
-from sb3_lex.binned_dqn.policies import BinnedDQNPolicy, DuelingHead
+from sb3_lex import BinnedDQN, MultiDiscreteToBox
+from sb3_lex.binned_dqn.policies import BinnedDQNPolicy
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
 
@@ -60,102 +60,19 @@ def test_env_errors():
     "kwargs, match",
     [
         (dict(exploration_schedule="cosine"), "exploration_schedule"),
-        (dict(dim_combination="max"), "dim_combination"),
         (dict(target_update_interval=0), "target_update_interval"),
         (dict(target_update_interval="step"), "target_update_interval"),
         (dict(exploration_decay=1.5), "exploration_decay"),
         (dict(exploration_initial_eps=-0.1), "exploration_initial_eps"),
         (dict(n_steps=0), "n_steps"),
         (dict(n_steps=2.0), "n_steps"),
-        (dict(reset_interval=-1), "reset_interval"),
-        (dict(reset_interval=True), "reset_interval"),
-        (dict(reset_interval=1e5), "reset_interval"),
-        (dict(reset_layers=0), "reset_layers"),
-        (dict(reset_layers=1.0), "reset_layers"),
+        (dict(exploration_warmup_episodes=-1), "exploration_warmup_episodes"),
+        (dict(per_dimension_exploration=1), "per_dimension_exploration must be True or False, got 1"),
     ],
 )
 def test_bad_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
         BinnedDQN("MlpPolicy", "Pendulum-v1", **kwargs)
-
-
-@pytest.mark.parametrize("reset_layers", [1, 2, None])
-def test_reset_reinitialises_the_last_layers_for_both_networks_and_forgets_their_moments(reset_layers):
-    model = BinnedDQN(
-        "MlpPolicy", "Pendulum-v1", n_bins=5, reset_layers=reset_layers, seed=0,
-        **{**SMALL, "policy_kwargs": dict(net_arch=[32, 16], layer_norm=True)},
-    )  # fmt: skip
-    model.learn(300)
-    layers = list(model.q_net.q_net)  # Linear, LayerNorm, ReLU, Linear, LayerNorm, ReLU, Linear
-    kept = {None: 0, 1: 6, 2: 3}[reset_layers]
-    before = {name: value.clone() for name, value in model.q_net.q_net.state_dict().items()}
-    target_before = {name: value.clone() for name, value in model.q_net_target.q_net.state_dict().items()}
-    kept_params = [p for layer in layers[:kept] for p in layer.parameters()]
-    reset_params = [p for layer in layers[kept:] for p in layer.parameters()]
-    assert all(p in model.policy.optimizer.state for p in kept_params + reset_params)
-
-    model.reset_q_net()
-    after, target_after = model.q_net.q_net.state_dict(), model.q_net_target.q_net.state_dict()
-    for name, value in after.items():
-        index = int(name.split(".")[0])
-        if index < kept:  # untouched, in the target network too
-            assert th.equal(value, before[name]) and th.equal(target_after[name], target_before[name]), name
-        else:
-            assert th.equal(target_after[name], value), name  # the target takes the new layer at once
-            if isinstance(layers[index], th.nn.Linear):
-                assert not th.equal(value, before[name]), name
-            else:  # a LayerNorm is back at its initial affine (1, 0)
-                assert th.equal(value, th.full_like(value, 1.0 if name.endswith("weight") else 0.0)), name
-    assert all(p in model.policy.optimizer.state for p in kept_params)
-    assert not any(p in model.policy.optimizer.state for p in reset_params)
-    assert model._n_resets == 1
-    # a re-initialised layer follows PyTorch's initialisation: its weights lie within +-1/sqrt(fan_in)
-    output = layers[-1]
-    assert output.weight.abs().max() <= 1 / np.sqrt(output.in_features)
-
-
-def test_reset_by_hand_before_learning():
-    model = BinnedDQN("MlpPolicy", "Pendulum-v1", **SMALL)
-    before = model.q_net.q_net[-1].weight.clone()
-    model.reset_q_net()
-    assert model._n_resets == 1 and not th.equal(model.q_net.q_net[-1].weight, before)
-    assert th.equal(model.q_net_target.q_net[-1].weight, model.q_net.q_net[-1].weight)
-
-
-def test_reset_layers_beyond_the_network_is_an_error():
-    model = BinnedDQN("MlpPolicy", "Pendulum-v1", reset_layers=3, **SMALL)  # net_arch [32]: two linear layers
-    with pytest.raises(ValueError, match="reset_layers=3 but the Q-network has 2 linear layers"):
-        model.reset_q_net()
-
-
-def test_resets_follow_the_timesteps_across_save_and_load(tmp_path):
-    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=5, reset_interval=100, **SMALL)
-    model.learn(150)
-    assert model._n_resets == 1
-    model.save(tmp_path / "model.zip")
-    loaded = BinnedDQN.load(tmp_path / "model.zip", env=model.get_env())
-    assert (loaded.reset_interval, loaded._n_resets) == (100, 1)
-    loaded.learn(160, reset_num_timesteps=False)  # to 310 steps: resets at 200 and 300
-    assert loaded._n_resets == 3
-    assert BinnedDQN("MlpPolicy", "Pendulum-v1", **SMALL).learn(300)._n_resets == 0  # the default: none
-
-
-def test_relearns_from_the_kept_buffer_after_a_whole_network_reset(one_thread):
-    """The identity task of test_learns_identity_multi_discrete, reset as a whole at 4000 steps"""
-    env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)
-    model = BinnedDQN(
-        "MlpPolicy", env, learning_rate=1e-3, learning_starts=500, batch_size=64, train_freq=1,
-        target_update_interval=250, exploration_fraction=0.3, policy_kwargs=dict(net_arch=[64]), seed=0,
-        reset_interval=4000,
-    )  # fmt: skip
-    model.learn(4000)
-    assert model._n_resets == 1
-    just_reset, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=5)
-    model.learn(2000, reset_num_timesteps=False)
-    relearned, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=10)
-    assert model._n_resets == 1 and model.replay_buffer.size() == 6000
-    assert just_reset < 40  # a new network's greedy play
-    assert relearned > 90
 
 
 def test_bias_free_layers():
@@ -183,45 +100,9 @@ def test_layer_norm_trunk(tmp_path, bias):
     assert not any(isinstance(m, th.nn.LayerNorm) for m in BinnedDQN("MlpPolicy", "Pendulum-v1").q_net.modules())
 
 
-def test_layer_norm_first_layer_only(tmp_path):
-    model = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[32, 16, 8], layer_norm="first"))
-    kinds = [type(m).__name__ for m in model.q_net.q_net]
-    assert kinds == ["Linear", "LayerNorm", "ReLU", "Linear", "ReLU", "Linear", "ReLU", "Linear"]
-    model.save(tmp_path / "model.zip")
-    loaded = BinnedDQN.load(tmp_path / "model.zip")
-    assert [type(m).__name__ for m in loaded.q_net.q_net] == kinds
-    lex = LexDQN("MlpPolicy", "Pendulum-v1", n_objectives=2, policy_kwargs=dict(net_arch=[16, 8], layer_norm="first"))
-    assert [type(m).__name__ for m in lex.q_net.q_net].count("LayerNorm") == 1
-
-
-def test_dueling_head(tmp_path):
-    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=5, policy_kwargs=dict(net_arch=[16], dueling=True))
-    head = model.q_net.q_net[-1]
-    assert isinstance(head, DuelingHead) and head.values.out_features == 1 and head.advantages.out_features == 5
-    obs = th.rand(4, 3)
-    features = model.q_net.q_net[:-1](obs)
-    advantages, values = head.advantages(features), head.values(features)
-    # Q(s, b) = V(s) + A(s, b) - mean_b A(s, b)
-    expected = values + advantages - advantages.mean(dim=-1, keepdim=True)
-    th.testing.assert_close(model.q_net(obs), expected.view(4, 1, 5))
-    # the value is shared: the bins' mean is V(s), and the greedy bin is the advantages' argmax
-    th.testing.assert_close(model.q_net(obs).mean(dim=-1), values)
-    assert th.equal(model.q_net.select_bins(model.q_net(obs)), advantages.argmax(dim=-1, keepdim=True))
-    model.save(tmp_path / "model.zip")
-    loaded = BinnedDQN.load(tmp_path / "model.zip")
-    th.testing.assert_close(loaded.q_net(obs), model.q_net(obs))
-    # one value per critic, and per objective in LexDQN
-    twin = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16], dueling=True, n_critics=2))
-    assert twin.q_net.q_net[-1].values.out_features == 2 and twin.q_net.critic_values(obs).shape == (4, 2, 1, 11)
-    lex = LexDQN("MlpPolicy", "Pendulum-v1", n_objectives=3, n_bins=5, policy_kwargs=dict(net_arch=[16], dueling=True))
-    assert lex.q_net.q_net[-1].values.out_features == 3 and lex.q_net(obs).shape == (4, 3, 1, 5)
-    with pytest.raises(ValueError, match="dueling must be True or False, got 'yes'"):
-        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(dueling="yes"))
-
-
-@pytest.mark.parametrize("layer_norm", ["all", 1, None])
+@pytest.mark.parametrize("layer_norm", ["all", "first", 1, None])
 def test_layer_norm_rejects_other_values(layer_norm):
-    with pytest.raises(ValueError, match=f"layer_norm must be True, False or 'first', got {layer_norm!r}"):
+    with pytest.raises(ValueError, match=f"layer_norm must be True or False, got {layer_norm!r}"):
         BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(layer_norm=layer_norm))
 
 
@@ -251,49 +132,8 @@ def test_per_dimension_exploration(per_dimension):
     np.testing.assert_array_equal(model.predict(obs)[0], greedy)
 
 
-@pytest.mark.parametrize("per_dimension", [False, True])
-def test_bin_noise_moves_greedy_bins_by_rounded_gaussian_steps(per_dimension):
-    model = BinnedDQN(
-        "MlpPolicy", "Ant-v4", n_bins=7, bin_noise_std=1.0, per_dimension_exploration=per_dimension, seed=0, **SMALL
-    )
-    obs = np.stack([model.observation_space.sample() for _ in range(3000)])
-    greedy, _ = model.predict(obs, deterministic=True)
-    model.exploration_rate = 0.0
-    np.random.seed(0)
-    noisy = model.predict(obs)[0]
-    assert noisy.shape == greedy.shape and noisy.min() >= 0 and noisy.max() <= 6
-    # away from the ends, the shift is a rounded N(0, 1): 0 with probability 0.383, +-1 with 0.242 each
-    inner = (greedy >= 2) & (greedy <= 4)
-    shifts = (noisy - greedy)[inner]
-    assert np.mean(shifts == 0) == pytest.approx(0.383, abs=0.03)
-    assert np.mean(shifts == 1) == pytest.approx(0.242, abs=0.03) and np.mean(shifts == -1) == pytest.approx(0.242, abs=0.03)
-    # greedy evaluation is untouched, and so is a model without noise
-    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], greedy)
-    model.bin_noise_std = 0.0
-    np.testing.assert_array_equal(model.predict(obs)[0], greedy)
-
-
-def test_bin_noise_single_discrete_observation_keeps_its_shape():
-    model = BinnedDQN("MlpPolicy", "CartPole-v1", bin_noise_std=2.0, exploration_initial_eps=0.0, seed=0)
-    action, _ = model.predict(model.observation_space.sample())
-    assert action.shape == () and action in (0, 1)
-
-
-@pytest.mark.parametrize("bad", [0, -1.0, float("inf"), float("nan"), True, "0.1"])
-def test_reward_scale_rejects_bad_values(bad):
-    with pytest.raises(ValueError, match="reward_scale"):
-        BinnedDQN("MlpPolicy", "Pendulum-v1", reward_scale=bad)
-
-
-@pytest.mark.parametrize("bad", [-0.5, float("nan"), float("inf"), True, "1"])
-def test_bin_noise_std_rejects_bad_values(bad):
-    with pytest.raises(ValueError, match="bin_noise_std"):
-        BinnedDQN("MlpPolicy", "Pendulum-v1", bin_noise_std=bad)
-
-
-@pytest.mark.parametrize("dim_combination", ["mean", "independent"])
-def test_train_changes_weights_and_target_is_double_dqn(dim_combination):
-    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, dim_combination=dim_combination, **SMALL)
+def test_train_changes_weights_and_target_is_double_dqn():
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, **SMALL)
     model.learn(60)  # fill the buffer past learning_starts
     before = [p.detach().clone() for p in model.q_net.parameters()]
     target_before = [p.detach().clone() for p in model.q_net_target.parameters()]
@@ -304,57 +144,19 @@ def test_train_changes_weights_and_target_is_double_dqn(dim_combination):
     assert all(th.equal(b, a) for b, a in zip(target_before, model.q_net_target.parameters(), strict=True))
 
 
-@pytest.mark.parametrize("reward_scale", [1.0, 0.1])
-def test_loss_matches_hand_computed_double_dqn_target(reward_scale):
-    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, reward_scale=reward_scale, **SMALL)
+def test_loss_matches_hand_computed_double_dqn_target():
+    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, **SMALL)
     model.learn(60)
     data = model.replay_buffer.sample(16)
     with th.no_grad():
         next_bins = model.q_net(data.next_observations).argmax(-1)  # online network chooses
         next_values = model.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
-        target = reward_scale * data.rewards[:, 0] + 0.9 * (1 - data.dones[:, 0]) * next_values
+        target = data.rewards[:, 0] + 0.9 * (1 - data.dones[:, 0]) * next_values
         current = model.q_net(data.observations).gather(-1, data.actions.long()[..., None])[..., 0].mean(-1)
     expected = th.nn.functional.smooth_l1_loss(current, target)
     model.replay_buffer.sample = lambda *args, **kwargs: data
     model.train(gradient_steps=1, batch_size=16)
     assert model.logger.name_to_value["train/loss"] == pytest.approx(expected.item(), rel=1e-5)
-
-
-@pytest.mark.parametrize("critic_target", ["min", "mean"])
-def test_twin_critics_loss_matches_hand_computed_target(critic_target):
-    kwargs = {**SMALL, "policy_kwargs": dict(net_arch=[32], n_critics=2)}
-    model = BinnedDQN("MlpPolicy", "Ant-v4", n_bins=5, gamma=0.9, critic_target=critic_target, **kwargs)
-    model.learn(60)
-    data = model.replay_buffer.sample(16)
-    obs = data.observations
-    critics = model.q_net.critic_values(obs)
-    assert critics.shape == (16, 2, 8, 5)
-    # the greedy action uses the mean of the critics
-    th.testing.assert_close(model.q_net(obs), critics.mean(1))
-    assert not th.allclose(critics[:, 0], critics[:, 1])
-    with th.no_grad():
-        next_bins = model.q_net(data.next_observations).argmax(-1)  # the online critics' mean chooses
-        next_critics = model.q_net_target.critic_values(data.next_observations)
-        index = next_bins[:, None, :, None].expand(16, 2, 8, 1)
-        next_values = next_critics.gather(-1, index)[..., 0].mean(-1)  # (batch, critic)
-        next_values = next_values.amin(1) if critic_target == "min" else next_values.mean(1)
-        target = data.rewards[:, 0] + 0.9 * (1 - data.dones[:, 0]) * next_values
-        taken = data.actions.long()[:, None, :, None].expand(16, 2, 8, 1)
-        current = critics.gather(-1, taken)[..., 0].mean(-1)  # (batch, critic)
-    expected = th.nn.functional.smooth_l1_loss(current, target[:, None].expand(16, 2))
-    model.replay_buffer.sample = lambda *args, **kwargs: data
-    model.train(gradient_steps=1, batch_size=16)
-    assert model.logger.name_to_value["train/loss"] == pytest.approx(expected.item(), rel=1e-5)
-
-
-def test_twin_critics_options():
-    with pytest.raises(ValueError, match="n_critics"):
-        BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(n_critics=0))
-    with pytest.raises(ValueError, match="critic_target"):
-        BinnedDQN("MlpPolicy", "Pendulum-v1", critic_target="max")
-    # one critic: the network and its output are as before
-    model = BinnedDQN("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
-    assert model.q_net.n_critics == 1 and model.q_net.q_net[-1].out_features == 11
 
 
 def test_episodic_exploration_and_episode_target_updates():
@@ -491,7 +293,7 @@ def test_learns_pendulum(one_thread):
     assert mean_return > -400
 
 
-@pytest.mark.parametrize("head", [{}, dict(dueling=True), dict(n_quantiles=8), dict(residual_blocks=1, layer_norm=True)])
+@pytest.mark.parametrize("head", [{}, dict(layer_norm=True)])
 def test_learns_identity_multi_discrete(one_thread, head):
     """Reward 1 per step when every dimension matches the observation: random play gets ~1/16 of the steps."""
     env = IdentityEnvMultiDiscrete(dim=4, ep_length=100)
@@ -550,3 +352,36 @@ def test_learn_defaults_and_bad_timesteps(monkeypatch):
     for bad in (0, -5, 2.5, True):
         with pytest.raises(ValueError, match="total_timesteps"):
             model.learn(bad)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(bin_noise_std=0.3), "'bin_noise_std' was retired .* commit 70e0d37 .* section 'The Ant recipe study"),
+        (dict(target_network=False), "'target_network' was retired .* CrossQ's ingredients"),
+        (dict(reset_interval=70000), "'reset_interval' moved; use callback PeriodicResetCallback"),
+        (dict(policy_kwargs=dict(n_quantiles=8)), "'n_quantiles' was retired .* a distributional head"),
+        (dict(policy_kwargs=dict(dueling=True)), "'dueling' was retired"),
+    ],
+)
+def test_retired_options_raise_clear_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", **kwargs)
+
+
+def test_unknown_options_still_raise_type_errors():
+    with pytest.raises(TypeError, match="unexpected keyword argument 'n_bin'"):
+        BinnedDQN("MlpPolicy", "Pendulum-v1", n_bin=5)
+
+
+def test_a_model_saved_with_retired_options_at_their_defaults_loads(tmp_path):
+    """Models saved before the options were retired keep them in policy_kwargs, at their defaults."""
+    model = BinnedDQN("MlpPolicy", "Pendulum-v1", n_bins=5, **SMALL)
+    model.policy_kwargs = {**model.policy_kwargs, "n_critics": 1, "dueling": False, "n_quantiles": None}
+    model.save(tmp_path / "old")
+    loaded = BinnedDQN.load(tmp_path / "old")
+    assert "n_critics" not in loaded.policy_kwargs and loaded.q_net.q_net[-1].out_features == 5
+    model.policy_kwargs = {**model.policy_kwargs, "n_critics": 2}
+    model.save(tmp_path / "twin")
+    with pytest.raises(ValueError, match="'n_critics' was retired"):
+        BinnedDQN.load(tmp_path / "twin")

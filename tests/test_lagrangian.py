@@ -7,13 +7,11 @@ options, and learning the lexicographic optimum where the weighted sum's optimum
 import numpy as np
 import pytest
 import torch as th
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.logger import configure
 from tbparse import SummaryReader
 
 from sb3_lex import LexDQN
 from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LEX_TIES_TABLE, LexChoiceEnv, evaluate_lex_choice
-from sb3_lex.lex_dqn.lagrangian import LagrangianState, first_order_weights, update_lagrangian
+from sb3_lex.common.lagrangian import LagrangianSettings, LagrangianState, first_order_weights, update_lagrangian
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
 NO_TOLERANCE = dict(relative=[0.0, 0.0], absolute=[0.0, 0.0], noise=[0.0, 0.0])
@@ -99,45 +97,6 @@ def test_forgetting_per_objective():
     assert state.best[0] == 10.0 and 4.0 < state.best[1] < 4.5
 
 
-@pytest.mark.parametrize("priority", [False, True])
-def test_priority_holds_the_multipliers_below_a_violated_constraint(priority):
-    """Both constraints violated: with priority, the second multiplier waits until the first constraint holds."""
-    state = LagrangianState(3)
-    options = dict(relative=[0.0] * 3, absolute=[0.5] * 3, noise=[0.0] * 3, pid=(0.5, 0.05, 0.5), smoothing=0.5)
-    for episode_return in [[10.0, 10.0, 0.0]] * 2 + [[4.0, 4.0, 0.0]] * 5:
-        update_lagrangian(state, episode_return, priority=priority, **options)
-    assert not state.holds[0] and not state.holds[1] and state.multipliers[0] > 0.5
-    if priority:
-        assert state.multipliers[1] == state.integral[1] == 0.0
-        # first-order weights on base [1, 0.2, 1]: health's weight rises, forward progress keeps its base
-        np.testing.assert_allclose(first_order_weights([1.0, 0.2, 1.0], state.multipliers)[1], 0.2)
-    else:
-        assert state.multipliers[1] > 0.5 and state.integral[1] > 0
-    # once the first constraint holds again, the second's multiplier follows its own violation
-    for _ in range(5):
-        update_lagrangian(state, [10.0, 4.0, 0.0], priority=priority, **options)
-    assert state.holds[0] and not state.holds[1] and state.multipliers[1] > 0.5 and state.integral[1] > 0
-
-
-def test_priority_lets_a_held_multiplier_fall():
-    """A multiplier wound up before the constraint above was violated may fall while it is held, never rise."""
-    state = LagrangianState(3)
-    options = dict(relative=[0.0] * 3, absolute=[0.5] * 3, noise=[0.0] * 3, pid=(0.0, 0.05, 0.0), smoothing=0.5,
-                   relax=1.0, priority=True)  # fmt: skip
-    for episode_return in [[10.0, 10.0, 0.0]] * 2 + [[10.0, 4.0, 0.0]] * 5:
-        update_lagrangian(state, episode_return, **options)
-    wound_up = state.integral[1]
-    assert state.holds[0] and wound_up > 0
-    integrals = []
-    # the first constraint violated throughout: the second's integral is held while it is violated, and falls once
-    # it holds
-    for episode_return in [[4.0, 4.0, 0.0]] * 3 + [[4.0, 20.0, 0.0]] * 4:
-        update_lagrangian(state, episode_return, **options)
-        integrals.append(state.integral[1])
-    assert not state.holds[0] and state.holds[1]
-    assert integrals[:3] == [wound_up] * 3 and integrals[-1] < wound_up
-
-
 def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
     state = _warmed_up([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0], [10.0, 0.0]])
     assert state.standard_error()[0] > 0
@@ -153,25 +112,25 @@ def test_the_weighted_choice_and_its_double_dqn_target():
     for multiplier, bins in ((0.0, 2), (8.9, 2), (9.1, 1)):
         model.lagrangian_state.multipliers[:] = [multiplier, 0.0]  # w = (1 + mu * 1, 1)
         model._apply_objective_weights()
-        assert model.q_net.choose(q_values).bins.tolist() == [[bins, bins]] == model._next_bins(q_values).tolist()
+        assert model.q_net.choose(q_values).bins.tolist() == [[bins, bins]] == model.q_net.select_bins(q_values).tolist()
     assert model.policy.predict(np.zeros(5, np.float32), deterministic=True)[0].shape == (2,)
 
 
 @pytest.mark.parametrize("selection, weights", [("lagrangian", [2.0, 1.0]), ("sequential", [1.0, 1.0])])
 def test_the_weighted_update_adds_the_loss_of_the_acted_on_values(selection, weights):
-    kwargs = dict(lagrangian_base_weights=weights) if selection == "lagrangian" else {}
+    kwargs = dict(lagrangian_kwargs=dict(base_weights=weights)) if selection == "lagrangian" else {}
     model = LexDQN("MlpPolicy", LexChoiceEnv(), selection=selection, lex_update="weighted", **kwargs, **SMALL)
-    model._step_losses, model._weighted_losses = [], []
     generator = th.Generator().manual_seed(0)
     current, target = th.randn(8, 2, 1, generator=generator), 3 * th.randn(8, 2, 1, generator=generator)
     per_objective = sum(th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]) for k in range(2))
     w = th.tensor(weights).view(1, 2, 1)
     acted_on = th.nn.functional.smooth_l1_loss((w * current).sum(dim=1), (w * target).sum(dim=1))
-    assert model._loss(current, target).item() == pytest.approx((per_objective + acted_on).item(), rel=1e-5)
-    assert model._weighted_losses == [pytest.approx(acted_on.item(), rel=1e-5)] and len(model._step_losses) == 1
+    loss, losses, weighted = model._loss(current, target)
+    assert loss.item() == pytest.approx((per_objective + acted_on).item(), rel=1e-5)
+    assert weighted == pytest.approx(acted_on.item(), rel=1e-5) and losses.shape == (2,)
     # objective_loss_weight scales the per-objective terms only
     model.objective_loss_weight = 0.1
-    assert model._loss(current, target).item() == pytest.approx((0.1 * per_objective + acted_on).item(), rel=1e-5)
+    assert model._loss(current, target)[0].item() == pytest.approx((0.1 * per_objective + acted_on).item(), rel=1e-5)
 
 
 @pytest.mark.parametrize(
@@ -188,7 +147,7 @@ def test_objective_loss_weight_errors(kwargs, match):
 
 
 def test_state_logs_and_save_load(tmp_path):
-    model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_base_weights=[1.0, 0.5],
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_kwargs=dict(base_weights=[1.0, 0.5]),
                    tensorboard_log=str(tmp_path / "tb"), seed=0, **SMALL)  # fmt: skip
     model.learn(400)
     state = model.lagrangian_state
@@ -217,30 +176,40 @@ def test_state_logs_and_save_load(tmp_path):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(lagrangian_tolerance=-0.1), "lagrangian_tolerance must be a finite number >= 0"),
-        (dict(lagrangian_tolerance=[0.1, 0.1]), "lagrangian_tolerance has 2 values, but 2 objectives"),
-        (dict(lagrangian_absolute_tolerance=float("inf")), "lagrangian_absolute_tolerance must be a finite"),
-        (dict(lagrangian_noise_tolerance="2"), "lagrangian_noise_tolerance must be a finite number"),
-        (dict(lagrangian_base_weights=[1.0, 2.0, 3.0]), "lagrangian_base_weights has 3 values, but there are 2"),
-        (dict(lagrangian_base_weights=0.0), "lagrangian_base_weights must not all be 0"),
-        (dict(lagrangian_base_weights=-1.0), "lagrangian_base_weights must be a finite number >= 0"),
-        (dict(lagrangian_pid=(1.0, 0.1)), r"lagrangian_pid must be three finite gains >= 0 \(kp, ki, kd\), got \(1.0, 0.1\)"),
-        (dict(lagrangian_pid=(1.0, -0.1, 0.0)), "lagrangian_pid must be three finite gains"),
-        (dict(lagrangian_relax=0.0), r"lagrangian_relax must lie in \(0, 1\], got 0.0"),
-        (dict(lagrangian_smoothing=1.0), r"lagrangian_smoothing must lie in \[0, 1\), got 1.0"),
-        (dict(lagrangian_forgetting=1.0), r"lagrangian_forgetting must lie in \[0, 1\) \(one number, .*got 1.0"),
-        (dict(lagrangian_forgetting=-0.01), r"lagrangian_forgetting must lie in \[0, 1\) \(one number, .*got -0.01"),
-        (dict(lagrangian_forgetting=[0.0, 1.0]), r"lagrangian_forgetting must lie in \[0, 1\).*got \[0.0, 1.0\]"),
-        (dict(lagrangian_forgetting=[0.0, 0.01]), "lagrangian_forgetting has 2 values, but 2 objectives"),
-        (dict(lagrangian_greedy_episodes=1.0), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got 1.0"),
-        (dict(lagrangian_greedy_episodes=True), r"lagrangian_greedy_episodes must be a share in \[0, 1\), got True"),
-        (dict(selection="sequential", lagrangian_greedy_episodes=0.2), "needs selection='lagrangian', got 'sequential'"),
-        (dict(lagrangian_warmup_steps=-1), r"lagrangian_warmup_steps must be an int >= 0 \(env steps\), got -1"),
-        (dict(lagrangian_warmup_steps=1e4), "lagrangian_warmup_steps must be an int >= 0"),
-        (dict(lagrangian_warmup_steps=True), "lagrangian_warmup_steps must be an int >= 0"),
-        (dict(selection="sequential", lagrangian_warmup_steps=100), "needs selection='lagrangian', got 'sequential'"),
-        (dict(lagrangian_priority=1), "lagrangian_priority must be True or False, got 1"),
-        (dict(selection="sequential", lagrangian_priority=True), "needs selection='lagrangian', got 'sequential'"),
+        (dict(tolerance=-0.1), r"lagrangian_kwargs\['tolerance'\] must be a finite number >= 0 or a list"),
+        (dict(tolerance=[0.1, 0.1]), r"lagrangian_kwargs\['tolerance'\] has 2 values, but 2 objectives"),
+        (dict(absolute_tolerance=float("inf")), r"lagrangian_kwargs\['absolute_tolerance'\] must be a finite"),
+        (dict(noise_tolerance="2"), r"lagrangian_kwargs\['noise_tolerance'\] must be a finite number"),
+        (dict(base_weights=[1.0, 2.0, 3.0]), r"lagrangian_kwargs\['base_weights'\] has 3 values, but there are 2"),
+        (dict(base_weights=0.0), r"lagrangian_kwargs\['base_weights'\] must not all be 0"),
+        (dict(base_weights=-1.0), r"lagrangian_kwargs\['base_weights'\] must be a finite number >= 0"),
+        (dict(pid=(1.0, 0.1)), r"lagrangian_kwargs\['pid'\] must be three finite gains >= 0 \(kp, ki, kd\), got \(1.0, 0.1\)"),
+        (dict(pid=(1.0, -0.1, 0.0)), r"lagrangian_kwargs\['pid'\] must be a finite number >= 0"),
+        (dict(relax=0.0), r"lagrangian_kwargs\['relax'\] must be a finite number in \(0, 1\], got 0.0"),
+        (dict(smoothing=1.0), r"lagrangian_kwargs\['smoothing'\] must be a finite number in \[0, 1\), got 1.0"),
+        (dict(forgetting=1.0), r"\['forgetting'\] must be a finite number in \[0, 1\) or a list of them, got 1.0"),
+        (dict(forgetting=-0.01), r"lagrangian_kwargs\['forgetting'\] must be .*got -0.01"),
+        (dict(forgetting=[0.0, 1.0]), r"lagrangian_kwargs\['forgetting'\] must be .*got \[0.0, 1.0\]"),
+        (dict(forgetting=[0.0, 0.01]), r"lagrangian_kwargs\['forgetting'\] has 2 values, but 2 objectives"),
+        (dict(warmup_steps=-1), r"lagrangian_kwargs\['warmup_steps'\] must be an int >= 0, got -1"),
+        (dict(warmup_steps=1e4), r"lagrangian_kwargs\['warmup_steps'\] must be an int >= 0"),
+        (dict(warmup_steps=True), r"lagrangian_kwargs\['warmup_steps'\] must be an int >= 0"),
+        (dict(priority=True), r"lagrangian_kwargs: unknown option\(s\) \['priority'\]; allowed: \['base_weights'"),
+        (dict(greedy_episodes=0.5), r"unknown option\(s\) \['greedy_episodes'\]"),
+    ],
+)
+def test_bad_lagrangian_kwargs(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_kwargs=kwargs, **SMALL)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(selection="sequential", lagrangian_kwargs=dict(warmup_steps=9)), "needs selection='lagrangian'"),
+        (dict(lagrangian_kwargs=[("relax", 0.1)]), "lagrangian_kwargs must be a dict of options or None"),
+        (dict(lagrangian_priority=True), "'lagrangian_priority' was retired .* commit 70e0d37"),
+        (dict(lagrangian_greedy_episodes=0.5), "'lagrangian_greedy_episodes' was retired"),
         (dict(selection="weighted"), "selection must be one of"),
         (dict(lex_update="sum"), "lex_update must be one of"),
     ],
@@ -250,55 +219,15 @@ def test_bad_options(kwargs, match):
         LexDQN("MlpPolicy", LexChoiceEnv(), **{"selection": "lagrangian", **kwargs}, **SMALL)
 
 
-def test_greedy_episodes_act_greedily_and_alone_feed_the_constraints():
-    # epsilon 1: every exploratory action is random, so a greedy episode is told apart by its actions
-    random_actions = dict(exploration_initial_eps=1.0, exploration_final_eps=1.0)
-    env = make_vec_env(LexChoiceEnv, n_envs=2, seed=0)
-    model = LexDQN("MlpPolicy", env, selection="lagrangian", lagrangian_greedy_episodes=0.5, seed=0,
-                   **random_actions, **SMALL)  # fmt: skip
-    fed = []
-    update = model._update_lagrangian
-    model._update_lagrangian = lambda episode_return: (fed.append(model._greedy_envs.copy()), update(episode_return))
-    model.learn(1000)
-    # LexChoiceEnv's episodes last 5 steps: ~190 end after learning_starts, about half of them drawn greedy
-    assert 60 <= len(fed) <= 130 and model.lagrangian_state.episodes == len(fed)
-    assert all(flags.any() for flags in fed)
-    observations = np.stack([model.observation_space.sample() for _ in range(2)])
-    greedy_bins = model.predict(observations, deterministic=True)[0]
-    model._greedy_envs[:] = [True, False]
-    model._last_obs = observations
-    rollout = np.stack([model._sample_action(learning_starts=0)[0] for _ in range(50)])  # (50, 2 envs, D)
-    assert (rollout[:, 0] == greedy_bins[0]).all()
-    assert (rollout[:, 1] != greedy_bins[1]).any()  # the other env explores
-    # outside a rollout, predict() explores as ever
-    model._greedy_envs[:] = True
-    assert any((model.predict(observations)[0] != greedy_bins).any() for _ in range(20))
-    # before learning_starts no episode is drawn greedy (its actions are random anyway)
-    fresh = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_greedy_episodes=0.9, **SMALL)
-    fresh._draw_episode_modes(np.ones(1, dtype=bool))
-    assert not fresh._greedy_envs.any()
-
-
 def test_episodes_before_the_warmup_do_not_feed_the_constraints(tmp_path):
     # LexChoiceEnv's episodes last 5 steps: 200 end in 1000 steps, 101 of them at or after step 500
-    warm = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_warmup_steps=500, **SMALL).learn(1000)
+    warmup = dict(lagrangian_kwargs=dict(warmup_steps=500))
+    warm = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", **warmup, **SMALL).learn(1000)
     assert warm.lagrangian_state.episodes == 101
     plain = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", **SMALL).learn(1000)
     assert plain.lagrangian_state.episodes == 200
     warm.save(tmp_path / "model.zip")
-    assert LexDQN.load(tmp_path / "model.zip").lagrangian_warmup_steps == 500
-
-
-def test_priority_reaches_the_update_and_survives_save_load(tmp_path):
-    model = LexDQN("MlpPolicy", LexChoiceEnv(table=LEX_TIES_TABLE), selection="lagrangian", lagrangian_priority=True,
-                   lagrangian_smoothing=0.5, lagrangian_tolerance=0.0, lagrangian_noise_tolerance=0.0, **SMALL)  # fmt: skip
-    model.set_logger(configure(None, []))
-    for episode_return in [[5.0, 5.0, 0.0]] * 2 + [[1.0, 1.0, 0.0]] * 4:  # both constraints violated
-        model._update_lagrangian(np.array(episode_return))
-    state = model.lagrangian_state
-    assert state.multipliers[0] > 0 and state.multipliers[1] == 0.0
-    model.save(tmp_path / "model.zip")
-    assert LexDQN.load(tmp_path / "model.zip").lagrangian_priority is True
+    assert LexDQN.load(tmp_path / "model.zip").lagrangian.settings.warmup_steps == 500
 
 
 def test_other_rules_have_no_multipliers():
@@ -311,7 +240,7 @@ def test_other_rules_have_no_multipliers():
 # With ties the defaults (5% + 2 standard errors) admit what they promise: a policy within 5% of objective 1's best,
 # here a mix at the switching weight (0.53 and 0.49 of the choices optimal on seeds 0 and 1, benchmarks/RESULTS.md);
 # the exact optimum needs a tighter tolerance
-TIGHT = dict(lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0)
+TIGHT = dict(lagrangian_kwargs=dict(tolerance=0.01, noise_tolerance=1.0))
 
 
 @pytest.mark.parametrize(
@@ -335,3 +264,10 @@ def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, 
         if sum(share > 0.95 for share in shares) >= 2:
             break  # most of the 3 seeds already: the third cannot change the outcome
     assert sum(share > 0.95 for share in shares) >= 2, shares
+
+
+def test_settings_take_lists_and_tuples_alike_and_give_kwargs_back():
+    settings = LagrangianSettings.from_kwargs(dict(base_weights=[1, 0.2, 1], pid=[0.5, 0.05, 0.5]))
+    assert settings == LagrangianSettings(base_weights=(1, 0.2, 1), pid=(0.5, 0.05, 0.5))
+    assert settings.as_kwargs()["base_weights"] == [1, 0.2, 1]
+    assert LagrangianSettings.from_kwargs(None) == LagrangianSettings() == LagrangianSettings.from_kwargs(settings.__class__())

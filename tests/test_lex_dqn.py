@@ -44,11 +44,13 @@ def test_objective_count_errors():
         (dict(absolute_slack=[0.1], selection="intersection"), r"absolute_slack has 1 values.* need 2"),
         (dict(td_error_slack=float("inf")), "td_error_slack"),
         (dict(td_error_slack="1"), "td_error_slack"),
-        (dict(td_error_decay=1.0), "td_error_decay"),
         (dict(loss_threshold=float("nan")), "loss_threshold"),
         (dict(n_steps=0), "n_steps"),
-        (dict(bootstrap="max"), "bootstrap"),
-        (dict(bootstrap="per_objective", selection="intersection"), "per_objective.*needs selection='sequential'"),
+        (dict(bootstrap="per_objective"), "'bootstrap' was retired .* commit 70e0d37"),
+        (dict(scalarised_exploration=0.5), "'scalarised_exploration' was retired"),
+        (dict(td_error_decay=0.9), "'td_error_decay' was retired"),
+        (dict(lagrangian_base_weights=[1, 1]), r"'lagrangian_base_weights' moved; use lagrangian_kwargs=dict\(base_weights"),
+        (dict(lagrangian_kwargs=dict(relax=0.5)), "lagrangian_kwargs=.* needs selection='lagrangian'"),
     ],
 )
 def test_bad_options(kwargs, match):
@@ -110,12 +112,25 @@ def test_threshold_rule_back_propagates_one_objective(threshold, trained):
 def test_threshold_rule_picks_first_loss_not_below_threshold():
     model = LexDQN("MlpPolicy", LexChoiceEnv(), lex_update="threshold", **SMALL)
     losses = th.tensor([[[0.1], [5.0]]])  # (B=1, K=2, 1): Huber 0.005 and 4.5
-    model._step_losses = []
     model.loss_threshold = 0.01
-    assert model._loss(losses, th.zeros_like(losses)).item() == pytest.approx(4.5)
+    loss, first, weighted = model._loss(losses, th.zeros_like(losses))
+    assert loss.item() == pytest.approx(4.5) and weighted is None
     model.loss_threshold = 0.001
-    assert model._loss(losses, th.zeros_like(losses)).item() == pytest.approx(0.005)
-    np.testing.assert_allclose(model._step_losses, [[np.nan, 4.5], [0.005, np.nan]])
+    loss, second, _ = model._loss(losses, th.zeros_like(losses))
+    assert loss.item() == pytest.approx(0.005)
+    np.testing.assert_allclose([first, second], [[np.nan, 4.5], [0.005, np.nan]])
+
+
+def test_loss_has_no_side_effects():
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), lex_update="weighted", **SMALL)
+    state = {name: value.clone() for name, value in model.q_net.state_dict().items()}
+    attributes = dict(vars(model))
+    current, target = th.tensor([[[0.1], [5.0]]]), th.zeros(1, 2, 1)
+    first, second = model._loss(current, target), model._loss(current, target)
+    # the weighted term: the Huber loss of the summed values, 5.1 against 0
+    assert first[0].item() == second[0].item() and first[2] == second[2] == pytest.approx(5.1 - 0.5)
+    assert all(th.equal(value, model.q_net.state_dict()[name]) for name, value in state.items())
+    assert vars(model).keys() == attributes.keys() and all(vars(model)[k] is v for k, v in attributes.items())
 
 
 def test_joint_rule_trains_every_objective():
@@ -127,7 +142,7 @@ def hand_computed_losses(model: LexDQN, data, next_bins: th.Tensor) -> list[floa
     """The two objectives' Huber losses of a gamma=0.9 Double-DQN step with these next bins, ``(B, K, D)``."""
     with th.no_grad():
         next_values = model.q_net_target(data.next_observations).gather(-1, next_bins[..., None])[..., 0].mean(-1)
-        target = model.reward_scale * data.rewards + 0.9 * (1 - data.dones) * next_values  # (B, K)
+        target = data.rewards + 0.9 * (1 - data.dones) * next_values  # (B, K)
         current_index = data.actions.long()[:, None, :, None].expand(-1, 2, -1, 1)
         current = model.q_net(data.observations).gather(-1, current_index)[..., 0].mean(-1)
         return [th.nn.functional.smooth_l1_loss(current[:, k], target[:, k]).item() for k in range(2)]
@@ -138,11 +153,8 @@ def train_one_step_on(model: LexDQN, data) -> None:
     model.train(gradient_steps=1, batch_size=16)
 
 
-@pytest.mark.parametrize("reward_scale", [1.0, 0.1])
-def test_loss_matches_hand_computed_lexicographic_target(reward_scale):
-    model = LexDQN(
-        "MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, td_error_slack=0.0, reward_scale=reward_scale, **SMALL
-    )
+def test_loss_matches_hand_computed_lexicographic_target():
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), gamma=0.9, slack=0.05, td_error_slack=0.0, **SMALL)
     model.learn(100)
     data = model.replay_buffer.sample(16)
     with th.no_grad():
@@ -151,28 +163,6 @@ def test_loss_matches_hand_computed_lexicographic_target(reward_scale):
     train_one_step_on(model, data)
     np.testing.assert_allclose(model.objective_losses[0], expected, rtol=1e-5)
     assert model.logger.name_to_value["train/loss"] == pytest.approx(sum(expected), rel=1e-5)
-
-
-def test_per_objective_bootstrap_values_each_objectives_own_best_bins():
-    # one dimension, three bins: objective 1 prefers bins 0 and 1 (within 5% of its best), objective 2 bin 2
-    q_values = th.tensor([[[[1.0, 0.99, 0.5]], [[0.0, 5.0, 9.0]]]])  # (B=1, K=2, D=1, N=3)
-    kwargs = dict(slack=0.05, td_error_slack=0.0, **SMALL)
-    lexicographic = LexDQN("MlpPolicy", LexChoiceEnv(), **kwargs)
-    assert lexicographic._next_bins(q_values).tolist() == [[1]]  # the lexicographic choice, for both objectives
-    per_objective = LexDQN("MlpPolicy", LexChoiceEnv(), bootstrap="per_objective", **kwargs)
-    # objective 1: its own argmax; objective 2: its best among objective 1's preferred bins
-    assert per_objective._next_bins(q_values).tolist() == [[[0], [1]]]
-
-    # and the loss is the Double-DQN loss with those bins
-    per_objective.gamma = 0.9
-    per_objective.learn(100)
-    data = per_objective.replay_buffer.sample(16)
-    with th.no_grad():
-        online = per_objective.q_net(data.next_observations)
-        next_bins = th.stack([online[:, 0].argmax(-1), lexicographic_argmax(online, 0.05, "sequential")], dim=1)
-    expected = hand_computed_losses(per_objective, data, next_bins)
-    train_one_step_on(per_objective, data)
-    np.testing.assert_allclose(per_objective.objective_losses[0], expected, rtol=1e-5)
 
 
 def test_losses_are_available_to_callbacks():
@@ -311,7 +301,7 @@ def test_td_error_slack_drives_the_double_dqn_target():
 def test_slack_options_survive_save_load(tmp_path):
     model = LexDQN(
         "MlpPolicy", ant(), n_bins=3, slack=[0.05, 0.0], absolute_slack=(0.0, 0.2), td_error_slack=[1.5, 0.5],
-        td_error_decay=0.9, seed=0, **SMALL,
+        seed=0, **SMALL,
     )  # fmt: skip
     model.learn(120)
     model.save(tmp_path / "lex.zip")
@@ -319,7 +309,7 @@ def test_slack_options_survive_save_load(tmp_path):
     # (JSON gives the tuple back as a list)
     for net in (loaded.q_net, loaded.q_net_target):
         expanded = ((0.05, 0.0, 0.0), (0.0, 0.2, 0.0), (1.5, 0.5, 0.0))  # the last objective has none (sequential)
-        assert (net.relative_slacks, net.absolute_slacks, net.td_error_slacks, net.td_error_decay) == (*expanded, 0.9)
+        assert (net.relative_slacks, net.absolute_slacks, net.td_error_slacks) == expanded
     given = [list(v) for v in (loaded.slack, loaded.absolute_slack, loaded.td_error_slack)]
     assert given == [[0.05, 0.0], [0.0, 0.2], [1.5, 0.5]]
     assert th.equal(loaded.q_net.td_error_mean_square, model.q_net.td_error_mean_square)
@@ -360,54 +350,3 @@ def test_the_original_rule_has_no_other_tolerance():
     assert "q_net.td_error_mean_square" in LexDQN("MlpPolicy", LexChoiceEnv(), **SMALL).policy.state_dict()
 
 
-def test_scalarised_exploration_acts_on_the_summed_values_in_training_only():
-    no_epsilon = dict(exploration_initial_eps=0.0, exploration_final_eps=0.0)
-    model = LexDQN("MlpPolicy", ant(), n_bins=5, scalarised_exploration=1.0, **no_epsilon, **SMALL)
-    model.learn(60)
-    observations = np.stack([model.observation_space.sample() for _ in range(200)])
-    with th.no_grad():
-        q_values = model.q_net(th.as_tensor(observations))
-    summed, lexicographic = q_values.sum(dim=1).argmax(dim=-1).numpy(), model.q_net.choose(q_values).bins.numpy()
-    assert np.any(summed != lexicographic), "the test needs observations where the two choices differ"
-    rollout = []
-    for obs in observations:
-        model._last_obs = obs[None]
-        rollout.append(model._sample_action(learning_starts=0)[0][0])
-    np.testing.assert_array_equal(np.array(rollout), summed)
-    # greedy evaluation, and predict() outside a rollout, stay lexicographic
-    np.testing.assert_array_equal(model.predict(observations, deterministic=True)[0], lexicographic)
-    np.testing.assert_array_equal(model.predict(observations)[0], lexicographic)
-    # the default never acts on the sum
-    model.scalarised_exploration, model._scalarised_envs[:] = 0.0, False
-    model._last_obs = observations[:1]
-    np.testing.assert_array_equal(model._sample_action(learning_starts=0)[0][0], lexicographic[0])
-
-
-def test_scalarised_exploration_is_drawn_per_episode():
-    model = LexDQN("MlpPolicy", make_vec_env(LexChoiceEnv, n_envs=4), scalarised_exploration=0.3, **SMALL)
-    np.random.seed(0)
-    shares = []
-    for _ in range(2000):
-        model._draw_episode_modes(np.ones(4, dtype=bool))
-        shares.append(model._scalarised_envs.mean())
-    assert np.mean(shares) == pytest.approx(0.3, abs=0.02)
-    # envs whose episodes go on keep their draw
-    flags = model._scalarised_envs.copy()
-    model._draw_episode_modes(np.array([True, False, False, False]))
-    np.testing.assert_array_equal(model._scalarised_envs[1:], flags[1:])
-    # learning draws once at its start and again at every episode end
-    model = LexDQN("MlpPolicy", LexChoiceEnv(), scalarised_exploration=0.5, **SMALL)
-    draws, draw = [], model._draw_episode_modes
-    model._draw_episode_modes = lambda starting: (draws.append(int(starting.sum())), draw(starting))
-    model.learn(200)
-    assert model._finished_episodes > 5 and sum(draws) == model._finished_episodes + 1
-    # a share set to 0 ends the scalarised episodes as they finish
-    model.scalarised_exploration = 0.0
-    model.learn(200, reset_num_timesteps=False)
-    assert not model._scalarised_envs.any()
-
-
-@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), True, "0.5"])
-def test_scalarised_exploration_rejects_bad_values(bad):
-    with pytest.raises(ValueError, match="scalarised_exploration"):
-        LexDQN("MlpPolicy", LexChoiceEnv(), scalarised_exploration=bad)

@@ -255,6 +255,9 @@ class BinnedDQN(OffPolicyAlgorithm):
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         self._finished_episodes += int(np.count_nonzero(dones))
 
+    def _update_target(self) -> None:
+        polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
+
     def _on_step(self) -> None:
         """
         Update the target network, the bins in use and the exploration rate.
@@ -264,10 +267,10 @@ class BinnedDQN(OffPolicyAlgorithm):
         if self.target_update_interval == "episode":
             if self._finished_episodes > self._target_synced_episodes:
                 self._target_synced_episodes = self._finished_episodes
-                polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
+                self._update_target()
         # Each call to step() corresponds to n_envs transitions
         elif self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
-            polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
+            self._update_target()
         if self._next_bin_step is not None and self.num_timesteps >= self._next_bin_step:
             self._apply_bin_schedule()
             self.logger.record("train/bin_stride", self._bin_stride)

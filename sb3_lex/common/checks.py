@@ -33,25 +33,27 @@ def check_int(name: str, value: Any, minimum: int = 0) -> None:
         raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
 
 
+def _range_text(low: float, high: float, low_open: bool, high_open: bool) -> str:
+    if high == math.inf:
+        return f"> {low:g}" if low_open else f">= {low:g}"
+    return f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+
+
 def check_number(
     name: str, value: Any, low: float = -math.inf, high: float = math.inf, *, low_open: bool = False, high_open: bool = False
 ) -> None:
     """
-    :raises ValueError: unless ``value`` is a finite number in the interval from ``low`` to ``high`` (each end
-        closed unless ``low_open`` / ``high_open``)
+    :raises ValueError: unless ``value`` is a finite number from ``low`` to ``high`` (each end closed unless
+        ``low_open`` / ``high_open``)
     """
-    if not is_number(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    above = value > low if low_open else value >= low
-    inside = is_number(value) and above and (value < high if high_open else value <= high)
-    if not inside:
-        interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-        raise ValueError(f"{name} must be a finite number in {interval}, got {value!r}")
+    inside = is_number(value) and (value > low if low_open else value >= low)
+    if not (inside and (value < high if high_open else value <= high)):
+        raise ValueError(f"{name} must be a finite number {_range_text(low, high, low_open, high_open)}, got {value!r}")
 
 
 def check_numbers(name: str, value: Any, low: float = 0.0, high: float = math.inf, *, high_open: bool = False) -> None:
-    """:raises ValueError: unless ``value`` is one number in ``[low, high]`` or a non-empty list of them"""
+    """:raises ValueError: unless ``value`` is one number from ``low`` to ``high`` or a non-empty list of them"""
     values = list(value) if isinstance(value, list | tuple) else [value]
     if not values or not all(is_number(v) and low <= v and (v < high if high_open else v <= high) for v in values):
-        interval = f"[{low:g}, {high:g}{')' if high_open else ']'}"
-        raise ValueError(f"{name} must be a finite number in {interval} or a list of them, got {value!r}")
+        range_text = _range_text(low, high, False, high_open)
+        raise ValueError(f"{name} must be a finite number {range_text} or a list of them, got {value!r}")
