@@ -3,10 +3,10 @@ PIP_INSTALL = python -m pip install -q -c constraints.txt
 
 .PHONY: main test check-install benchmarks docs
 
-# Set up and run the main job: a short real benchmark on Ant-v4 with the Ant recipe (zoo_hyperparams/, see
-# benchmarks/RESULTS.md): BinnedDQN on 5FWD+HLT+CST against LexDQN on [5FWD,HLT,CST] and [HLT,5FWD,CST], 2 seeds,
-# 300k steps each, 2 runs at a time (1-2 h on 2 idle cores), each followed by its test phase, then the report with its
-# plots in runs/main/report/ (sb3_lex/benchmark/grids/main.yml). Run it again to resume after a stop.
+# Set up and run the main job: a small reproduction of the study (sb3_lex/benchmark/grids/study.yml, "main" names
+# it): BinnedDQN on 5FWD+HLT+CST against LexDQN on [5FWD,HLT,CST] and [HLT,5FWD,CST], each with its configuration
+# of the study's protocol, on Ant-v4, 2 seeds, 300k steps each, 2 runs at a time (about 1 h on 2 idle cores), each
+# followed by its test phase, then the report with its plots in runs/main/report/. Run it again to resume after a stop.
 main:
 	$(PIP_INSTALL) -e .
 	python -m sb3_lex benchmark main --seeds 0-1 --workers 2 --train-args "--eval-freq 50000" -o runs/main

@@ -387,62 +387,52 @@ def test_ray_executor_runs_the_grid_and_writes_the_report(tmp_path: Path, tiny_g
     assert (output / "report" / "report.html").is_file()
 
 
-@pytest.mark.parametrize("algo", ["binned_dqn", "lex_dqn"])
-def test_main_grid_trains_with_the_ant_recipe(algo: str) -> None:
-    """The main job's grid takes the Ant-v4 entries of zoo_hyperparams/ (the recipe) as its bases, copying nothing."""
-    import yaml
-
+def test_the_study_grid_holds_each_groups_configuration_and_main_is_it() -> None:
+    """The study's configurations (its header's protocol): R15, the zoo recipe without the coarse bins, for all three."""
     from sb3_lex.zoo import load_hyperparams
 
-    assert yaml.safe_load(GRID_ALIASES["main"].read_text())["base"] == {"binned_dqn": "zoo:Ant-v4", "lex_dqn": "zoo:Ant-v4"}
-    entry = load_hyperparams(algo, "Ant-v4")
-    runs = [run for run in expand(GRID_ALIASES["main"], [0], budget="main") if run.point.algo == algo]
-    assert len(runs) == (1 if algo == "binned_dqn" else 2)
-    # the base weights follow the order; health first keeps the full per-objective losses and no warm-up
-    per_order = {"n_timesteps", "env_wrapper", "lagrangian_base_weights", "objective_loss_weight", "lagrangian_warmup_steps"}
-    for run in runs:
-        hyperparams = run.point.hyperparams
-        assert {key: hyperparams[key] for key in set(entry) - per_order} == {key: entry[key] for key in set(entry) - per_order}
-        assert hyperparams["env_wrapper"][1] == entry["env_wrapper"][1] == {"sb3_lex.MultiDiscreteToBox": {"n_bins": 7}}
-        assert run.n_timesteps == 300_000
-    objectives = [run.point.hyperparams["env_wrapper"][0]["sb3_lex.MultiObjectiveReward"] for run in runs]
-    if algo == "binned_dqn":  # the scalar agent maximises the weighted sum, not the env's reward as the zoo entry does
-        assert objectives == [{"objectives": "5FWD+HLT+CST", "scalar_reward": "sum"}]
-    else:
-        assert objectives == [{"objectives": "[5FWD,HLT,CST]"}, {"objectives": "[HLT,5FWD,CST]"}]
-        # the return-level rule, acting on FWD + HLT + CST in both orders while the constraints hold
-        assert [run.point.hyperparams["selection"] for run in runs] == ["lagrangian", "lagrangian"]
-        assert [run.point.hyperparams["lagrangian_base_weights"] for run in runs] == [[0.2, 1, 1], [1, 0.2, 1]]
-        assert entry["lagrangian_base_weights"] == [0.2, 1, 1]
-        assert (entry["objective_loss_weight"], entry["lagrangian_warmup_steps"]) == (0.1, 30000)
-        hyperparams = [run.point.hyperparams for run in runs]
-        assert [(hp["objective_loss_weight"], hp["lagrangian_warmup_steps"]) for hp in hyperparams] == [(0.1, 30000), (1.0, 0)]
+    assert GRID_ALIASES["main"] == GRID_ALIASES["study"]
+    runs = {run.point.name: run.point.hyperparams for run in expand(GRID_ALIASES["study"], [20], budget="main")}
+    assert sorted(runs) == ["lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]", "scalar [5FWD] [HLT] [CST]"]
+    zoo = load_hyperparams("binned_dqn", "Ant-v4")
+    shared = set(zoo) - {"env_wrapper", "bin_schedule", "n_timesteps", "callback", "train_freq"}
+    for hyperparams in runs.values():
+        assert {key: hyperparams[key] for key in shared} == {key: zoo[key] for key in shared}
+        assert "bin_schedule" not in hyperparams and hyperparams["n_timesteps"] == 300_000
+        assert hyperparams["env_wrapper"][1] == {"sb3_lex.MultiDiscreteToBox": {"n_bins": 7}}
+    names = ("scalar [5FWD] [HLT] [CST]", "lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]")
+    scalar, fwd_first, health_first = (runs[name] for name in names)
+    assert scalar["env_wrapper"][0] == {"sb3_lex.MultiObjectiveReward": {"objectives": "5FWD+HLT+CST", "scalar_reward": "sum"}}
+    # LAG5-f-c.1-W30k
+    assert (fwd_first["objective_loss_weight"], fwd_first["lagrangian_kwargs"]) == (
+        0.1, {"base_weights": [0.2, 1, 1], "forgetting": 0.01, "relax": 0.1, "warmup_steps": 30000}
+    )  # fmt: skip
+    # LAG5-h-RR.33-RH70k: a gradient step every 3 env steps and the output layer reset every 70k steps
+    assert (health_first["objective_loss_weight"], health_first["train_freq"]) == (1.0, 3)
+    assert health_first["lagrangian_kwargs"]["base_weights"] == [1, 0.2, 1]
+    reset = {"sb3_lex.common.schedules.PeriodicResetCallback": {"interval": 70000, "layers": 1}}
+    assert health_first["callback"] == ["sb3_lex.common.callbacks.RewardComponentsCallback", reset]
+    assert scalar["train_freq"] == fwd_first["train_freq"] == 4 and "PeriodicResetCallback" not in str(scalar["callback"])
 
 
-def test_a_change_of_the_zoo_recipe_changes_the_main_grids_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_change_of_the_zoo_recipe_leaves_the_study_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The study's configurations are written out in its grid: a later recipe change does not change its runs."""
     import shutil
 
     import yaml
 
     from sb3_lex.zoo import hyperparams_files
 
-    before = {run.name: run for run in expand(GRID_ALIASES["main"], [0], budget="main")}
+    before = {run.name: run.identity() for run in expand(GRID_ALIASES["study"], [20], budget="main")}
     recipes = tmp_path / "hyperparams"
     shutil.copytree(hyperparams_files.HYPERPARAMS_DIR, recipes)
     content = yaml.safe_load((recipes / "binned_dqn.yml").read_text())
-    reward_wrapper = content["Ant-v4"]["env_wrapper"][0]
-    content["Ant-v4"].update(gamma=0.99, env_wrapper=[reward_wrapper, {"sb3_lex.MultiDiscreteToBox": {"n_bins": 9}}])
+    content["Ant-v4"].update(gamma=0.99)
     (recipes / "binned_dqn.yml").write_text(yaml.safe_dump(content))
     monkeypatch.setattr(hyperparams_files, "HYPERPARAMS_DIR", recipes)
-    after = {run.name: run for run in expand(GRID_ALIASES["main"], [0], budget="main")}
-    assert sorted(after) == sorted(before)
-    for name, run in after.items():
-        changed = run.identity() != before[name].identity()
-        assert changed == (run.point.algo == "binned_dqn")
-        if changed:
-            assert run.point.hyperparams["gamma"] == 0.99 and run.point.hyperparams["env_wrapper"][1] == {
-                "sb3_lex.MultiDiscreteToBox": {"n_bins": 9}
-            }
+    assert {run.name: run.identity() for run in expand(GRID_ALIASES["study"], [20], budget="main")} == before
+
+
 
 
 def test_a_failed_report_says_how_to_write_it_again(tmp_path: Path) -> None:

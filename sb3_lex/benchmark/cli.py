@@ -26,7 +26,8 @@ from sb3_lex.common.errors import CommandError, write_error_message
 #: grid names that stand for a file of the package
 GRID_ALIASES = {
     "original": Path(__file__).parents[1] / "zoo" / "hyperparams" / "grid_original.yml",
-    "main": Path(__file__).parent / "grids" / "main.yml",
+    # the main job is the study grid on two seeds (make main)
+    "main": Path(__file__).parent / "grids" / "study.yml",
     "smoke": Path(__file__).parent / "grids" / "smoke.yml",
     "study": Path(__file__).parent / "grids" / "study.yml",
 }
