@@ -26,6 +26,7 @@ from sb3_lex.analysis.events import Curve, EventFileContents, LoadProblem, read_
 from sb3_lex.analysis.find import RUN_RECORD, VIDEO_SUFFIXES, find_runs, find_videos, label_folder, params_file
 from sb3_lex.analysis.tags import RunTags, UnsafeFileError, load_params_file, parse_label, tags_from_record
 from sb3_lex.common.event_files import EVENT_FILE_MARK
+from sb3_lex.common.naming import read_run_record
 
 __all__ = [
     "VIDEO_SUFFIXES",
@@ -137,7 +138,7 @@ def _tags_for(root: Path, hparams: dict[str, Any], problems: list[LoadProblem]) 
     record_path = root / RUN_RECORD
     if record_path.is_file():
         try:
-            return tags_from_record(json.loads(record_path.read_text(encoding="utf-8")), label_folder(root))
+            return tags_from_record(read_run_record(root), label_folder(root))
         except (ValueError, UnicodeDecodeError) as error:
             problems.append(LoadProblem(str(record_path), "bad run record", f"{error}; tags taken from the folder name"))
     label = hparams["label"] if isinstance(hparams.get("label"), str) else label_folder(root)

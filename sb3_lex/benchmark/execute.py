@@ -29,6 +29,7 @@ from sb3_lex.common.checkpoints import (  # noqa: F401 (the checkpoint choice, a
     checkpoint_problem,
     choose_checkpoint,
 )
+from sb3_lex.common.naming import RUN_RECORD_FILE, read_run_record
 
 #: seconds to wait for the lock of a run whose training process is still finishing (writing its last checkpoint)
 LOCK_TIMEOUT = 120.0
@@ -93,8 +94,7 @@ def _finished_without_record(folder: RunFolder, run: BenchmarkRun, checkpoint: t
     path, steps = checkpoint
     if steps < run.n_timesteps:
         return False
-    record_path = folder.path / "run.json"
-    env_id = json.loads(record_path.read_text()).get("env") if record_path.is_file() else run.point.env
+    env_id = read_run_record(folder.path).get("env") if (folder.path / RUN_RECORD_FILE).is_file() else run.point.env
     final_model = folder.path / f"{env_id}.zip"
     if not final_model.is_file():
         shutil.copyfile(path, final_model)

@@ -355,7 +355,7 @@ def write_run_record(run_folder: str | os.PathLike, record: Mapping[str, Any]) -
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / RUN_RECORD_FILE
     temporary = path.with_suffix(".json.tmp")
-    temporary.write_text(json.dumps(json_safe(dict(record)), indent=2) + "\n")
+    temporary.write_text(json.dumps(json_safe(dict(record)), indent=2) + "\n", encoding="utf-8")
     os.replace(temporary, path)
     return path
 
@@ -369,4 +369,4 @@ def read_run_record(run_folder: str | os.PathLike) -> dict[str, Any]:
     path = Path(run_folder) / RUN_RECORD_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{run_folder} has no {RUN_RECORD_FILE} (the run record written when training starts)")
-    return json.loads(path.read_text())
+    return json.loads(path.read_text(encoding="utf-8"))
