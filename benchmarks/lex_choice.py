@@ -45,15 +45,12 @@ CONFIGS: dict[str, dict[str, Any] | None] = {
     "joint + lagrangian (return-level, its defaults)": dict(selection="lagrangian"),
     "weighted + lagrangian (the Ant recipe's loss)": dict(selection="lagrangian", lex_update="weighted"),
     "joint + lagrangian, tolerance 0.01 + 1 sigma": dict(
-        selection="lagrangian", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0
+        selection="lagrangian", lagrangian_kwargs=dict(tolerance=0.01, noise_tolerance=1.0)
     ),
     "weighted + lagrangian, tolerance 0.01 + 1 sigma": dict(
-        selection="lagrangian", lex_update="weighted", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0
+        selection="lagrangian", lex_update="weighted", lagrangian_kwargs=dict(tolerance=0.01, noise_tolerance=1.0)
     ),
-    "weighted + lagrangian, tolerance 0.01 + 1 sigma, priority": dict(
-        selection="lagrangian", lex_update="weighted", lagrangian_tolerance=0.01, lagrangian_noise_tolerance=1.0,
-        lagrangian_priority=True,
-    ),
+    # (the "..., priority" row of RESULTS.md: lagrangian_priority, retired; commit 70e0d37 has it)
     "BinnedDQN on the sum": None,
 }
 # --table: LexChoiceEnv's default table (2 objectives) or three objectives with exact ties
