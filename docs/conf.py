@@ -60,7 +60,8 @@ autodoc_typehints = "signature"
 autoclass_content = "class"
 
 # MyST: the pages included from Markdown (benchmarks/RESULTS.md) use GitHub's heading anchors
-myst_heading_anchors = 3
+# RESULTS.md's summary links to its sections, which the results page includes three levels down
+myst_heading_anchors = 6
 myst_enable_extensions = ["colon_fence"]
 
 # Every cross-reference must resolve ...
