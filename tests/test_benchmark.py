@@ -405,7 +405,9 @@ def test_the_study_grid_holds_each_groups_configuration_and_main_is_it() -> None
     assert scalar["env_wrapper"][0] == {"sb3_lex.MultiObjectiveReward": {"objectives": "5FWD+HLT+CST", "scalar_reward": "sum"}}
     # LAG5-f-c.1-W30k
     assert (fwd_first["objective_loss_weight"], fwd_first["lagrangian_kwargs"]) == (
-        0.1, {"base_weights": [0.2, 1, 1], "forgetting": 0.01, "relax": 0.1, "warmup_steps": 30000}
+        0.1,
+        {"base_weights": [0.2, 1, 1], "tolerance": 0.05, "noise_tolerance": 2.0, "forgetting": 0.01, "relax": 0.1,
+         "warmup_steps": 30000},
     )  # fmt: skip
     # LAG5-h-RR.33-RH70k: a gradient step every 3 env steps and the output layer reset every 70k steps
     assert (health_first["objective_loss_weight"], health_first["train_freq"]) == (1.0, 3)

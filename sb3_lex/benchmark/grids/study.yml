@@ -51,7 +51,8 @@ base:
       layer_norm: true
   lex_dqn:
     <<: *r15
-    # the return-level rule with LexDQN's weighted update
+    # the return-level rule with LexDQN's weighted update; its tolerances are Ant's (5% of the tracked best and 2
+    # standard errors), written out in each point
     selection: lagrangian
     lex_update: weighted
 
@@ -77,12 +78,14 @@ groups:
         "[5FWD,HLT,CST]":
           env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[5FWD,HLT,CST]"}}, {sb3_lex.MultiDiscreteToBox: {n_bins: 7}}]
           objective_loss_weight: 0.1
-          lagrangian_kwargs: {base_weights: [0.2, 1, 1], forgetting: 0.01, relax: 0.1, warmup_steps: 30000}
+          lagrangian_kwargs:
+            {base_weights: [0.2, 1, 1], tolerance: 0.05, noise_tolerance: 2.0, forgetting: 0.01, relax: 0.1, warmup_steps: 30000}
         # "LAG5-h-RR.33-RH70k": the full per-objective losses, a gradient step every 3 env steps, and the output
         # layer reset every 70k steps (954 steps, FWD 377 over seeds 0-2: the health-first bar)
         "[HLT,5FWD,CST]":
           env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}, {sb3_lex.MultiDiscreteToBox: {n_bins: 7}}]
           objective_loss_weight: 1.0
-          lagrangian_kwargs: {base_weights: [1, 0.2, 1], forgetting: 0.01, relax: 0.1, warmup_steps: 0}
+          lagrangian_kwargs:
+            {base_weights: [1, 0.2, 1], tolerance: 0.05, noise_tolerance: 2.0, forgetting: 0.01, relax: 0.1, warmup_steps: 0}
           train_freq: 3
           callback: [{sb3_lex.common.schedules.PeriodicResetCallback: {interval: 70000, layers: 1}}]

@@ -44,6 +44,9 @@ Ant-v4: &ant
   objective_loss_weight: 0.1
   lagrangian_kwargs: &ant_lagrangian
     base_weights: [0.2, 1, 1]
+    # Ant's tolerances: 5% of the tracked best and 2 standard errors of the smoothed return
+    tolerance: 0.05
+    noise_tolerance: 2.0
     forgetting: 0.01
     relax: 0.1
     warmup_steps: 30000
