@@ -31,6 +31,7 @@ PAGES = [
     "index",
     "guide/install",
     "guide/quickstart",
+    "guide/study",
     "guide/main_job",
     "guide/rewards",
     "guide/callbacks",

@@ -1,8 +1,8 @@
 """
-A zoo entry or a study configuration in Python, as ``sb3-lex train`` would build it:
+A zoo entry or a study configuration in Python, with the wrappers and hyperparameters ``sb3-lex train`` uses::
 
     from sb3_lex import LexDQN
-    from sb3_lex.zoo import recipe
+    from sb3_lex.zoo.recipe import recipe
 
     kwargs, callbacks = recipe("lex_dqn", "Ant-v4", point="lex [HLT,5FWD,CST]")  # the study's health-first agent
     model = LexDQN(**kwargs).learn(300_000, callback=callbacks)

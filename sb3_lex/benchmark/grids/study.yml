@@ -4,7 +4,7 @@
 #   sb3-lex benchmark study --seeds 20-24 --workers 2 -o runs/study      # the study: 15 runs, resumable
 #   sb3-lex benchmark study --seeds 0-1 --workers 2 -o runs/main         # make main: its small reproduction
 #
-# The protocol (docs/guide/study.rst):
+# The protocol (docs/guide/study.rst, benchmarks/RESULTS.md's summary):
 # - each group's configuration is chosen on the tuning seeds 0-2: the best three-seed row of benchmarks/RESULTS.md
 #   for that group's reward and order (everything recorded there counts as tuning);
 # - the scalar agent gets the best configuration measured for its own reward, as the lexicographic ones do;

@@ -6,7 +6,7 @@
 # mappings merge key by key (policy_kwargs), `env_wrapper` and `callback` lists merge entry by entry (same class:
 # its kwargs merge; a new class is appended), and any other value replaces the earlier one.
 # `base[algo]` is a mapping of hyperparameters, or `zoo:<env id>`: that env's entry of zoo_hyperparams/<algo>.yml,
-# read when the grid is expanded (benchmark/grids/main.yml takes the Ant recipe so, copying nothing).
+# read when the grid is expanded (benchmark/grids/study.yml writes its configurations out instead).
 # A point's name is its group and its axis tags, e.g. "lex_original [HLT,5FWD,CST] LT-5 [512,128]".
 # A budget has `hyperparams`, `test_episodes` (the test phase's greedy episodes) and `test_patience` (the test
 # phase's inactivity cut-off: identical consecutive actions that end an episode; default 2, the study's; null: none).
