@@ -1,0 +1,133 @@
+"""
+The study's headline from its runs' test phases: per group and objective the IQM over runs (each run's mean over
+its 20 greedy episodes) with a 95% stratified-bootstrap interval, and the probability that each lexicographic
+group improves on the scalar one, with its interval (sb3_lex.analysis's statistics, the report's).
+
+    python benchmarks/study_headline.py runs/study            # prints the table
+    python benchmarks/study_headline.py runs/study --write    # and records it: benchmarks/study_results.json,
+                                                              # benchmarks/study_headline.csv (the docs' table)
+                                                              # and the README's table between its markers
+
+tests/test_study_headline.py fails when the README's table is not the one the recorded results give.
+"""
+
+import argparse
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_lex.analysis.aggregate import bootstrap_interval, interquartile_mean, probability_of_improvement
+
+HERE = Path(__file__).parent
+RESULTS = HERE / "study_results.json"
+CSV = HERE / "study_headline.csv"
+README = HERE.parent / "README.md"
+MARKERS = ("<!-- study headline: benchmarks/study_headline.py writes this table -->", "<!-- end of the study headline -->")
+#: run folder prefix -> group
+GROUPS = {
+    "scalar_5FWD_HLT_CST": "BinnedDQN `5FWD+HLT+CST`",
+    "lex_5FWD-HLT-CST": "LexDQN `[5FWD,HLT,CST]`",
+    "lex_HLT-5FWD-CST": "LexDQN `[HLT,5FWD,CST]`",
+}
+SCALAR = "BinnedDQN `5FWD+HLT+CST`"
+#: objective -> (the test phase's summary key, higher is better)
+OBJECTIVES = {"FWD": ("mean_FWD", True), "HLT": ("mean_HLT", True), "CST": ("mean_CST", True),
+              "length": ("mean_ep_length", True), "ended early": (None, False)}  # fmt: skip
+
+
+def run_scores(study: Path) -> dict[str, dict[str, Any]]:
+    """:return: per finished run (a test phase written): its group, seed and each objective's score"""
+    runs = {}
+    for summary_path in sorted(study.glob("*__s*/test_phase/summary.json")):
+        name = summary_path.parent.parent.name
+        prefix, seed = name.rsplit("__s", 1)
+        if prefix not in GROUPS:
+            continue
+        summary = json.loads(summary_path.read_text())
+        scores = {objective: summary[key] for objective, (key, _) in OBJECTIVES.items() if key is not None}
+        scores["ended early"] = summary["n_episodes"] - summary["cutoffs"]["time_limit"]
+        runs[name] = {"group": GROUPS[prefix], "seed": int(seed), "episodes": summary["n_episodes"], **scores}
+    return runs
+
+
+def headline(runs: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """:return: per group and objective the IQM with its interval, and each lexicographic group's P(improvement)"""
+    by_group = {group: [run for run in runs.values() if run["group"] == group] for group in GROUPS.values()}
+    groups, improvement = {}, {}
+    for group, members in by_group.items():
+        if not members:
+            continue
+        groups[group] = {"n": len(members), "seeds": sorted(run["seed"] for run in members)}
+        for objective in OBJECTIVES:
+            scores = np.array([run[objective] for run in members], dtype=np.float64)
+            low, high = bootstrap_interval(scores, "iqm", confidence=0.95, seed=0)
+            groups[group][objective] = [interquartile_mean(scores), low, high]
+    for group, members in by_group.items():
+        if group == SCALAR or not members or not by_group[SCALAR]:
+            continue
+        improvement[group] = {}
+        for objective, (_, higher) in OBJECTIVES.items():
+            x = np.array([run[objective] for run in members], dtype=np.float64)
+            y = np.array([run[objective] for run in by_group[SCALAR]], dtype=np.float64)
+            improvement[group][objective] = list(probability_of_improvement(x if higher else -x, y if higher else -y, seed=0))
+    return {"runs": runs, "groups": groups, "improvement": improvement}
+
+
+def _cell(value: float, low: float, high: float, digits: int = 0) -> str:
+    interval = "" if np.isnan(low) else f" [{low:.{digits}f}, {high:.{digits}f}]"
+    return f"{value:.{digits}f}{interval}"
+
+
+def table_rows(results: dict[str, Any]) -> list[list[str]]:
+    """:return: the headline table, a header row then one row per group (IQM [95% interval] per objective)"""
+    rows = [["group", "runs", *OBJECTIVES, *(f"P(better than scalar), {o}" for o in ("FWD", "CST", "length"))]]
+    for group, stats in results["groups"].items():
+        improvement = results["improvement"].get(group)
+        odds = [_cell(*improvement[o], digits=2) if improvement else "" for o in ("FWD", "CST", "length")]
+        digits = {"ended early": 1}
+        rows.append([group, str(stats["n"]), *(_cell(*stats[o], digits=digits.get(o, 0)) for o in OBJECTIVES), *odds])
+    return rows
+
+
+def markdown_table(results: dict[str, Any]) -> str:
+    rows = table_rows(results)
+    lines = ["| " + " | ".join(row) + " |" for row in rows]
+    lines.insert(1, "|" + "---|" * len(rows[0]))
+    return "\n".join(lines)
+
+
+def csv_table(results: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerows([[cell.replace("`", "") for cell in row] for row in table_rows(results)])
+    return buffer.getvalue()
+
+
+def readme_with(readme: str, table: str) -> str:
+    """:return: the README with ``table`` between the markers (which it must have)"""
+    start, end = readme.index(MARKERS[0]) + len(MARKERS[0]), readme.index(MARKERS[1])
+    return f"{readme[:start]}\n{table}\n{readme[end:]}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("study", type=Path, help="the study's output folder (sb3-lex benchmark study ... -o FOLDER)")
+    parser.add_argument("--write", action="store_true", help="record the results and write the README's and the docs' tables")
+    args = parser.parse_args()
+    results = headline(run_scores(args.study))
+    if not results["runs"]:
+        raise SystemExit(f"{args.study}: no run with a test phase yet")
+    table = markdown_table(results)
+    print(table)
+    if args.write:
+        RESULTS.write_text(json.dumps(results, indent=1) + "\n")
+        CSV.write_text(csv_table(results))
+        README.write_text(readme_with(README.read_text(), table))
+        print(f"wrote {RESULTS}, {CSV} and the README's table")
+
+
+if __name__ == "__main__":
+    main()

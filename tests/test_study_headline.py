@@ -1,0 +1,52 @@
+"""The study's headline (benchmarks/study_headline.py): its statistics, and the README's table against the record."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+spec = importlib.util.spec_from_file_location("study_headline", ROOT / "benchmarks" / "study_headline.py")
+study_headline = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(study_headline)
+
+
+def _run(folder: Path, name: str, fwd: float, cst: float, length: float, time_limit: int) -> None:
+    summary = {"n_episodes": 20, "mean_FWD": fwd, "mean_HLT": length, "mean_CST": cst, "mean_ep_length": length,
+               "cutoffs": {"terminated": 20 - time_limit, "time_limit": time_limit}}  # fmt: skip
+    (folder / name / "test_phase").mkdir(parents=True)
+    (folder / name / "test_phase" / "summary.json").write_text(json.dumps(summary))
+
+
+def test_the_headline_of_a_small_study(tmp_path: Path) -> None:
+    for seed, (fwd, cst) in enumerate([(100, -400), (200, -500), (150, -450)], start=20):
+        _run(tmp_path, f"scalar_5FWD_HLT_CST__s{seed}", fwd, cst, 800, 10)
+        _run(tmp_path, f"lex_5FWD-HLT-CST__s{seed}", fwd + 300, cst / 2, 1000, 20)
+    _run(tmp_path, "lex_HLT-5FWD-CST__s20", 50, -100, 1000, 20)
+    (tmp_path / "report").mkdir()  # not a run
+    results = study_headline.headline(study_headline.run_scores(tmp_path))
+    scalar, fwd_first = results["groups"]["BinnedDQN `5FWD+HLT+CST`"], results["groups"]["LexDQN `[5FWD,HLT,CST]`"]
+    assert scalar["n"] == 3 and scalar["seeds"] == [20, 21, 22]
+    assert scalar["FWD"][0] == pytest.approx(150) and scalar["FWD"][1] <= 150 <= scalar["FWD"][2]
+    assert fwd_first["ended early"][0] == 0 and scalar["ended early"][0] == 10
+    # every FWD-first run walks further, costs less and lasts longer: P(improvement) 1
+    odds = results["improvement"]["LexDQN `[5FWD,HLT,CST]`"]
+    assert odds["FWD"][0] == odds["CST"][0] == odds["length"][0] == odds["ended early"][0] == 1.0
+    # one run: its value, no interval
+    health_first = results["groups"]["LexDQN `[HLT,5FWD,CST]`"]
+    assert health_first["n"] == 1 and health_first["FWD"][0] == 50 and "[" not in study_headline._cell(*health_first["FWD"])
+    table = study_headline.markdown_table(results)
+    assert table.splitlines()[2].startswith("| BinnedDQN `5FWD+HLT+CST` | 3 | 150 [") and "| 1.00" in table
+
+
+def test_the_readme_shows_the_recorded_results() -> None:
+    readme = (ROOT / "README.md").read_text()
+    start, end = (readme.index(marker) for marker in study_headline.MARKERS)
+    shown = readme[start + len(study_headline.MARKERS[0]) : end].strip()
+    if not study_headline.RESULTS.is_file():
+        assert shown == "Not in yet: the study's runs are under way."
+        return
+    results = json.loads(study_headline.RESULTS.read_text())
+    assert shown == study_headline.markdown_table(results)
+    assert study_headline.CSV.read_text() == study_headline.csv_table(results)
