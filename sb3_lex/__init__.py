@@ -29,6 +29,7 @@ from sb3_lex.evaluation import (
     run_test_phase,
 )
 from sb3_lex.lex_dqn import LexDQN
+from sb3_lex.lex_sac import LexSAC
 
 __version__ = "0.1.0"
 
@@ -39,6 +40,7 @@ __all__ = [
     "InactivityTermination",
     "LexDQN",
     "LexEvalCallback",
+    "LexSAC",
     "MultiDiscreteToBox",
     "MultiObjectiveReward",
     "Objective",

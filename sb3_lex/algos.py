@@ -9,11 +9,12 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from sb3_lex.binned_dqn import BinnedDQN
 from sb3_lex.common.naming import register_label_defaults
 from sb3_lex.lex_dqn import LexDQN
+from sb3_lex.lex_sac import LexSAC
 
 __all__ = ["ALGOS"]
 
 #: algorithm name -> class
-ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN}
+ALGOS: dict[str, type[BaseAlgorithm]] = {"binned_dqn": BinnedDQN, "lex_dqn": LexDQN, "lex_sac": LexSAC}
 
 for _name, _algo_class in ALGOS.items():
     register_label_defaults(_name, _algo_class)

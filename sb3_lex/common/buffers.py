@@ -57,7 +57,8 @@ class VectorRewardReplayBuffer(ReplayBuffer):
             vectors = np.array([info["vector_reward"] for info in infos], dtype=np.float32)
         except KeyError:
             raise KeyError(
-                "LexDQN needs info['vector_reward'] at every step: wrap the env in sb3_lex.MultiObjectiveReward "
+                "The replay buffer of a multi-objective agent (LexDQN, LexSAC) needs info['vector_reward'] at every step: "
+                "wrap the env in sb3_lex.MultiObjectiveReward "
                 f"(info keys seen: {sorted(infos[0])})"
             ) from None
         if vectors.shape != (self.n_envs, self.n_objectives):

@@ -52,7 +52,7 @@ __all__ = [
 
 RUN_RECORD_FILE = "run.json"
 #: algorithm name -> model tag
-ALGO_TAGS = {"binned_dqn": "BIN", "lex_dqn": "LEX"}
+ALGO_TAGS = {"binned_dqn": "BIN", "lex_dqn": "LEX", "lex_sac": "LEXSAC"}
 #: the longest folder name :func:`folder_name` returns (longer ones are cut and end in a hash of the label)
 MAX_FOLDER_NAME = 150
 _ALGO_NAME = re.compile(r"[a-z][a-z0-9_]*")

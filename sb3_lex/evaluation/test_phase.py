@@ -286,7 +286,7 @@ def run_test_phase(
     model = ALGOS[algo].load(path, device=device)
     base = gym.make(record["env"])
     n_bins = None
-    if isinstance(base.action_space, spaces.Box):
+    if isinstance(base.action_space, spaces.Box) and not isinstance(model.action_space, spaces.Box):  # Box models: no bins
         if not isinstance(model.action_space, spaces.MultiDiscrete):
             raise ValueError(f"{path} acts in {model.action_space}; a Box env needs a binned (MultiDiscrete) model")
         n_bins = int(model.action_space.nvec[0])

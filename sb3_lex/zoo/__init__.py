@@ -18,7 +18,10 @@ from sb3_lex.zoo.hyperparams_files import (
 )
 
 #: the package's small envs, by gymnasium id
-SB3_LEX_ENVS: dict[str, str] = {"LexChoice-v0": "sb3_lex.common.envs:LexChoiceEnv"}
+SB3_LEX_ENVS: dict[str, str] = {
+    "LexChoice-v0": "sb3_lex.common.envs:LexChoiceEnv",
+    "LexChoiceBox-v0": "sb3_lex.common.envs:LexChoiceBoxEnv",
+}
 
 
 def register_envs() -> None:
