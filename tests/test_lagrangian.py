@@ -237,16 +237,10 @@ def test_other_rules_have_no_multipliers():
         model.objective_weights()
 
 
-# With ties the defaults (5% + 2 standard errors) admit what they promise: a policy within 5% of objective 1's best,
-# here a mix at the switching weight (0.53 and 0.49 of the choices optimal on seeds 0 and 1, benchmarks/RESULTS.md);
-# the exact optimum needs a tighter tolerance
-TIGHT = dict(lagrangian_kwargs=dict(tolerance=0.01, noise_tolerance=1.0))
-
-
-@pytest.mark.parametrize(
-    "table, tolerances", [(None, {}), (LEX_TIES_TABLE, TIGHT)], ids=["lex_choice", "three_objectives_with_ties"]
-)
-def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, tolerances, one_thread):
+# The rule's own defaults (1% + 1 standard error), on both tables; 5% + 2 standard errors admitted a mix at the
+# switching weight on the ties table (0.53 and 0.49 of the choices optimal on seeds 0 and 1, benchmarks/RESULTS.md)
+@pytest.mark.parametrize("table", [None, LEX_TIES_TABLE], ids=["lex_choice", "three_objectives_with_ties"])
+def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, one_thread):
     """
     The base weights (1 for every objective) make the agent start on the sum, whose optimum is bin 2 on both
     tables (a random agent picks the lexicographic bin 1/5 of the time); the constraint on objective 1 (and, with
@@ -255,7 +249,7 @@ def test_learns_the_lexicographic_optimum_where_the_weighted_sum_differs(table, 
     shares = []
     for seed in range(3):
         env = LexChoiceEnv(table=table)
-        model = LexDQN("MlpPolicy", env, selection="lagrangian", seed=seed, **tolerances, **LEX_CHOICE_HYPERPARAMS)
+        model = LexDQN("MlpPolicy", env, selection="lagrangian", seed=seed, **LEX_CHOICE_HYPERPARAMS)
         model.learn(5000)
         shares.append(evaluate_lex_choice(model, table=table)[0])
         weighted_sum_optimum = (env.table * model.objective_weights()).sum(axis=1).argmax()
@@ -271,3 +265,11 @@ def test_settings_take_lists_and_tuples_alike_and_give_kwargs_back():
     assert settings == LagrangianSettings(base_weights=(1, 0.2, 1), pid=(0.5, 0.05, 0.5))
     assert settings.as_kwargs()["base_weights"] == [1, 0.2, 1]
     assert LagrangianSettings.from_kwargs(None) == LagrangianSettings() == LagrangianSettings.from_kwargs(settings.__class__())
+
+
+def test_the_defaults_are_the_toy_envs_tolerances_and_ants_are_written_out():
+    from sb3_lex.zoo import load_hyperparams
+
+    assert (LagrangianSettings().tolerance, LagrangianSettings().noise_tolerance) == (0.01, 1.0)
+    ant = load_hyperparams("lex_dqn", "Ant-v4")["lagrangian_kwargs"]
+    assert (ant["tolerance"], ant["noise_tolerance"]) == (0.05, 2.0)

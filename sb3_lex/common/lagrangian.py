@@ -43,13 +43,14 @@ from stable_baselines3.common.logger import Logger
 from sb3_lex.common.checks import check_int, check_number, check_numbers
 from sb3_lex.common.selection import per_objective_slacks
 
-#: Defaults of the rule's options (benchmarks/lex_choice.py and the Ant study of benchmarks/RESULTS.md)
-DEFAULT_TOLERANCE = 0.05
+#: Defaults of the rule's options: the tolerances that find LexChoiceEnv's optimum on 10 of 10 fresh seeds (5% and
+#: 2 standard errors found it on 7; benchmarks/RESULTS.md, twelfth session). Ant's YAML entries set 5% and 2.
+DEFAULT_TOLERANCE = 0.01
 DEFAULT_ABSOLUTE_TOLERANCE = 0.0
 DEFAULT_PID = (0.5, 0.05, 0.5)
 DEFAULT_RELAX = 0.01
 DEFAULT_SMOOTHING = 0.9
-DEFAULT_NOISE_TOLERANCE = 2.0
+DEFAULT_NOISE_TOLERANCE = 1.0
 DEFAULT_FORGETTING = 0.0
 
 
