@@ -15,6 +15,7 @@ from gymnasium import spaces
 from rl_zoo3.utils import ALGOS as rl_zoo3_algos
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -23,7 +24,7 @@ from torch import nn
 
 from sb3_lex import ALGOS, LexSAC
 from sb3_lex.common.checkpoints import ResumableCheckpointCallback, latest_checkpoint, resume
-from sb3_lex.common.envs import LexChoiceBoxEnv
+from sb3_lex.common.envs import LEX_CHOICE_BOX_HYPERPARAMS, LEX_CHOICE_BOX_STEPS, LexChoiceBoxEnv, evaluate_lex_choice_box
 from sb3_lex.common.naming import make_run_record
 from sb3_lex.lex_sac.lex_sac import soft_targets
 from sb3_lex.lex_sac.policies import LexContinuousCritic
@@ -278,3 +279,56 @@ def test_registered_with_the_zoo_its_yaml_and_label(tmp_path):
             assert model.n_objectives == 3 and model.objective_weights().tolist() == [0.2, 1.0, 1.0]
             assert model.learning_starts == 10_000 and model.lagrangian.settings.warmup_steps == 30_000
         model.get_env().close()
+
+
+def test_the_toys_lexicographic_optimum_differs_from_the_weighted_sums():
+    env = LexChoiceBoxEnv()
+    env.reset(seed=0)
+    rewards = {}
+    for action in (-1.0, 0.0, 0.5, 1.0):
+        env._contexts[:] = 0
+        rewards[action] = env.step(np.array([action], np.float32))[4]["vector_reward"].tolist()
+    # objective 1's plateau ends at 0.5, where objective 2 is best among its ties; the sum (and objective 2) is best at 1
+    assert rewards == {-1.0: [1.0, -3.0], 0.0: [1.0, 0.0], 0.5: [1.0, 1.5], 1.0: [0.0, 3.0]}
+    env._contexts[:] = 1  # mirrored
+    assert env.lexicographic_actions().tolist() == [-0.5]
+    assert env.step(np.array([-0.55], np.float32))[4]["lexicographic_share"] == 1.0
+    with pytest.raises(ValueError, match=r"needs -1 < kink < 1 and 0 < drop < rise, got kink=0.5, drop=3.0, rise=2.0"):
+        LexChoiceBoxEnv(drop=3.0, rise=2.0)
+
+
+def test_takes_the_lexicographic_optimum_where_the_weighted_sum_differs():
+    """
+    The base weights (1, 1) make the agent start on the sum, whose optimum is a = 1 (0.5 in context 0, -0.5 in context
+    1, is the lexicographic one); objective 1's constraint must raise its weight past the switch 3 / 2 and hold the
+    actor at the plateau's end. benchmarks/lex_sac_toy.py: 10 of 10 fresh seeds.
+    """
+    env = LexChoiceBoxEnv()
+    shares = []
+    for seed in range(3):
+        model = LexSAC("MlpPolicy", LexChoiceBoxEnv(), seed=seed, **LEX_CHOICE_BOX_HYPERPARAMS)
+        if seed == 0:
+            assert evaluate_lex_choice_box(model)[0] < 0.5  # untrained
+        model.learn(LEX_CHOICE_BOX_STEPS)
+        shares.append(evaluate_lex_choice_box(model)[0])
+        weights = model.objective_weights()
+        assert weights[0] * env.drop > weights[1] * env.rise or shares[-1] < 0.95  # the weights make the kink optimal
+        if sum(share > 0.95 for share in shares) >= 2:
+            break  # most of the 3 seeds already: the third cannot change the outcome
+    assert sum(share > 0.95 for share in shares) >= 2, shares
+
+
+def test_k1_learns_pendulum():
+    """K = 1 (Pendulum's own reward as the vector): a greedy return that a random policy (about -1200) misses by far."""
+
+    def greedy_return(model: LexSAC) -> float:
+        env = _pendulum()
+        env.reset(seed=100)
+        return evaluate_policy(model, Monitor(env), n_eval_episodes=5)[0]
+
+    hyperparams = dict(learning_rate=3e-3, learning_starts=200, batch_size=128, tau=0.02, ent_coef="auto_0.1",
+                       policy_kwargs=dict(net_arch=[64, 64]))  # fmt: skip
+    model = LexSAC("MlpPolicy", _pendulum(), seed=0, **hyperparams)
+    assert greedy_return(model) < -900
+    model.learn(2500)
+    assert greedy_return(model) > -400

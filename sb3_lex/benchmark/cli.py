@@ -30,6 +30,7 @@ GRID_ALIASES = {
     "main": Path(__file__).parent / "grids" / "study.yml",
     "smoke": Path(__file__).parent / "grids" / "smoke.yml",
     "study": Path(__file__).parent / "grids" / "study.yml",
+    "actor_critic": Path(__file__).parent / "grids" / "actor_critic.yml",
 }
 
 

@@ -117,6 +117,7 @@ def evaluate_lex_choice(
             sums += info["vector_reward"]
     return float(np.mean(shares)), sums / episodes
 
+
 # LexSAC's training settings on LexChoiceBoxEnv (tests, benchmarks/lex_sac_toy.py, the zoo's LexChoiceBox-v0 entry)
 LEX_CHOICE_BOX_HYPERPARAMS: dict[str, Any] = dict(
     learning_rate=3e-3,
@@ -127,7 +128,7 @@ LEX_CHOICE_BOX_HYPERPARAMS: dict[str, Any] = dict(
     ent_coef="auto_0.1",
     policy_kwargs=dict(net_arch=[64, 64]),
 )
-LEX_CHOICE_BOX_STEPS = 1500
+LEX_CHOICE_BOX_STEPS = 1000
 
 
 class LexChoiceBoxEnv(gym.Env):

@@ -1,0 +1,64 @@
+# The benchmark's answer on the learner an Ant user picks: SB3's SAC on the weighted sum 5FWD+HLT+CST against
+# LexSAC on [5FWD,HLT,CST] and on [HLT,5FWD,CST], Ant-v4, 300k steps, a test phase of 20 greedy episodes per run;
+# and SAC on Ant's own reward, one seed, which checks the setup against the published 3532-3561 at 300k steps.
+#
+#   sb3-lex benchmark actor_critic --points '^(scalar|lex)' --seeds 0-2 --workers 2 -o runs/actor_critic   # 9 runs
+#   sb3-lex benchmark actor_critic --points '^check' --seeds 0 -o runs/actor_critic                        # 1 run
+#
+# About 2 CPU hours per run at SB3 SAC's speed (benchmarks/throughput.py); the runs resume after a stop.
+# Every group starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's defaults, 10k random
+# steps first); LexSAC's return-level rule is that of LexDQN's Ant entry (zoo_hyperparams/lex_dqn.yml).
+# The configurations are written out here rather than read from zoo_hyperparams/, so that a later change of a zoo
+# recipe does not change the study's runs (the runner refuses to resume a run whose settings changed).
+#
+# Format: zoo_hyperparams/grid_original.yml describes it.
+
+env: Ant-v4
+
+budgets:
+  # 300k env steps, then 20 greedy episodes of the best model, without the inactivity cut-off (a Box action)
+  main:
+    test_episodes: 20
+    test_patience: null
+    hyperparams:
+      n_timesteps: 300000
+
+base:
+  # RL Zoo's SAC entry for Ant-v4, with the reward components logged
+  sac: &zoo_sac
+    policy: MlpPolicy
+    learning_starts: 10000
+    callback:
+      - sb3_lex.common.callbacks.RewardComponentsCallback
+  lex_sac:
+    <<: *zoo_sac
+    # LexDQN's Ant entry: 0.2 undoes the 5 of 5FWD in the base weights, tolerances of 5% and 2 standard errors, and
+    # no constraint fed by the first 30k steps (10k of them random)
+    lagrangian_kwargs: {base_weights: [0.2, 1, 1], tolerance: 0.05, noise_tolerance: 2.0, forgetting: 0.01, relax: 0.1,
+                        warmup_steps: 30000}
+
+groups:
+  # SAC on 5 FWD + HLT + CST, the scalar baseline of the study's question
+  scalar:
+    algo: sac
+    hyperparams:
+      env_wrapper:
+        - sb3_lex.MultiObjectiveReward: {objectives: "5FWD+HLT+CST", scalar_reward: sum}
+    axes:
+      reward:
+        "[5FWD] [HLT] [CST]": {}
+  lex:
+    algo: lex_sac
+    axes:
+      order:
+        "[5FWD,HLT,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[5FWD,HLT,CST]"}}]
+        "[HLT,5FWD,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
+          lagrangian_kwargs: {base_weights: [1, 0.2, 1]}
+  # SAC on Ant-v4's own reward, one seed: the setup's check (at least 2500 at 300k steps)
+  check:
+    algo: sac
+    axes:
+      reward:
+        "[ENV]": {}
