@@ -1,5 +1,6 @@
 """
-Training throughput (env steps per second) of sb3_lex's agents against SB3's DQN, measured in the same run.
+Training throughput (env steps per second) of sb3_lex's agents against SB3's DQN, and of LexSAC against SB3's SAC,
+measured in the same run.
 
 All agents train on Ant-v4 with the same network ([512, 128]), batch 128, train_freq 4, one torch thread.
 SB3's DQN acts on a ``Discrete(D * N)`` proxy of the binned action space, so that its network has the same
@@ -14,9 +15,12 @@ normalisation), with the same batch size and buffer as the others; LexDQN's reci
 per-step rule it had before. "BinnedDQN R15" is the Ant recipe as it was before the learner study of
 ``RESULTS.md`` ("A learner that runs with TD3"), fixed here so that a later recipe is timed against it; ``--candidate``
 adds a row "BinnedDQN (candidate)": the recipe with the given JSON overrides (as ``ant_learning.py --hyperparams``).
+"SB3 SAC" and "LexSAC (K=3)" train with SAC's defaults instead ([256, 256], batch 256, a gradient step per env step;
+LexSAC on ``[5FWD,HLT,CST]``), and the last lines give LexSAC's ratio to SB3's SAC.
 
     python benchmarks/throughput.py --steps 20000 --repeats 3
     python benchmarks/throughput.py --steps 3000 --repeats 5 --agents "BinnedDQN R15" --candidate '{"train_freq": 3}'
+    python benchmarks/throughput.py --steps 2000 --repeats 3 --agents "SB3 SAC" "LexSAC (K=3)"
 """
 
 import argparse
@@ -30,9 +34,9 @@ import numpy as np
 import torch as th
 from ant_learning import make_env, normalize_kwargs, recipe
 from gymnasium import spaces
-from stable_baselines3 import DQN
+from stable_baselines3 import DQN, SAC
 
-from sb3_lex import BinnedDQN
+from sb3_lex import BinnedDQN, LexSAC
 from sb3_lex.common.wrappers import MultiDiscreteToBox
 
 ENV_ID = "Ant-v4"
@@ -100,6 +104,11 @@ def agents(args: argparse.Namespace) -> dict[str, Callable]:
         made[f"{name} (Ant recipe)"] = lambda algo=algo, name=name, objectives=objectives: recipe_model(
             algo, objectives, kwargs
         )
+    # SB3's SAC with its defaults ([256, 256], batch 256, a gradient step per env step) and LexSAC on the same
+    # settings with K = 3 objectives, timed against each other (the others' network and batch do not apply)
+    sac_kwargs = {k: kwargs[k] for k in ("learning_starts", "buffer_size", "seed", "device")}
+    made["SB3 SAC"] = lambda: SAC("MlpPolicy", gym.make(ENV_ID), **sac_kwargs)
+    made["LexSAC (K=3)"] = lambda: LexSAC("MlpPolicy", MultiObjectiveReward(gym.make(ENV_ID), "[5FWD,HLT,CST]"), **sac_kwargs)
     # The recipe's LexDQN acts on the return-level rule; its previous per-step rule, for the ratio between the two
     made["LexDQN per-step (Ant recipe)"] = lambda: recipe_model("lex_dqn", "[5FWD,HLT,CST]", kwargs, **PER_STEP_RULE)
     made["BinnedDQN R15"] = lambda: recipe_model("binned_dqn", None, kwargs, **R15)
@@ -189,6 +198,9 @@ def main() -> None:
     if "LexDQN (Ant recipe)" in made and "LexDQN per-step (Ant recipe)" in made:
         rule, per_step = cpu["LexDQN (Ant recipe)"], cpu["LexDQN per-step (Ant recipe)"]
         print(f"\nLexDQN's return-level rule against its per-step rule, steps per CPU s: {median_ratio(rule, per_step):.2f}x")
+    if "SB3 SAC" in made and "LexSAC (K=3)" in made:
+        for clock, values in (("env steps/s", wall), ("steps per CPU s", cpu)):
+            print(f"LexSAC (K=3) against SB3 SAC, {clock}: {median_ratio(values['LexSAC (K=3)'], values['SB3 SAC']):.2f}x")
     if "BinnedDQN R15" in made:
         for name in ("BinnedDQN (Ant recipe)", "BinnedDQN (candidate)"):
             if name in made:

@@ -11,7 +11,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
-from sb3_lex.common.checks import check_int, check_number
+from sb3_lex.common.checks import check_int, is_number
 from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
 from sb3_lex.lex_sac.policies import CnnPolicy, LexContinuousCritic, LexSACPolicy, MlpPolicy
 
@@ -19,23 +19,21 @@ SelfLexSAC = TypeVar("SelfLexSAC", bound="LexSAC")
 
 
 def _check_auto_or_number(name: str, value: Any, positive: bool) -> None:
-    """:raises ValueError: unless ``value`` is ``"auto"``, ``"auto_<x>"`` (``ent_coef`` only, x > 0) or a number"""
-    if value == "auto":
-        return
-    if positive and isinstance(value, str) and value.startswith("auto_"):
+    """
+    :raises ValueError: unless ``value`` is ``"auto"`` or a finite number; with ``positive`` (``ent_coef``), the
+        number must be > 0 and ``"auto_<x>"`` (x > 0, the initial value) is allowed too
+    """
+    if isinstance(value, str):
+        initial = value[len("auto_") :] if positive and value.startswith("auto_") else None
         try:
-            if float(value[len("auto_") :]) > 0:
-                return
+            valid = value == "auto" or (initial is not None and float(initial) > 0)
         except ValueError:
-            pass
-    elif not isinstance(value, str):
-        try:
-            check_number(name, value, 0.0, low_open=True) if positive else check_number(name, value)
-            return
-        except ValueError:
-            pass
-    allowed = "'auto', 'auto_<initial value > 0>' or a number > 0" if positive else "'auto' or a finite number"
-    raise ValueError(f"{name} must be {allowed}, got {value!r}")
+            valid = False
+    else:
+        valid = is_number(value) and (value > 0 or not positive)
+    if not valid:
+        allowed = "'auto', 'auto_<initial value > 0>' or a number > 0" if positive else "'auto' or a finite number"
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
 
 
 def soft_targets(
