@@ -1,4 +1,4 @@
-"""Binned and lexicographic multi-objective DQN for Stable-Baselines3."""
+"""Binned and lexicographic multi-objective DQN, and lexicographic SAC, for Stable-Baselines3."""
 
 from sb3_lex.algos import ALGOS
 from sb3_lex.binned_dqn import BinnedDQN

@@ -42,6 +42,7 @@ PAGES = [
     "guide/development",
     "modules/binned_dqn",
     "modules/lex_dqn",
+    "modules/lex_sac",
     "api/index",
     "api/common",
     "api/evaluation",

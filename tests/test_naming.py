@@ -136,3 +136,13 @@ def test_the_lagrangian_tag_reads_back():
     label = run_label("lex_dqn", "Ant-v4", {"selection": "lagrangian"}, "[5FWD,HLT,CST]")
     assert parse_label(label).hyperparams["selection"] == "lagrangian"
     assert "[SL" not in label  # the per-step slacks do not apply
+
+
+def test_lexsac_and_sb3s_sac_labels_read_their_own_defaults():
+    import sb3_lex  # noqa: F401 (the algorithms hand over their defaults)
+
+    assert run_label("lex_sac", "Ant-v4", {}, "[HLT,5FWD,CST]") == "Ant-v4 [LEXSAC] | [HLT,5FWD,CST] [256,256]"
+    assert run_label("sac", "Ant-v4", {"batch_size": 128}, "5FWD+HLT+CST") == "Ant-v4 [SAC] | [5FWD] [HLT] [CST] [256,128]"
+    assert make_run_record("lex_sac", "Ant-v4", {}, "[HLT,5FWD,CST]", 0)["objectives"] == "[HLT,5FWD,CST]"
+    with pytest.raises(ValueError, match="A lex_sac run needs objectives"):
+        run_label("lex_sac", "Ant-v4", {})

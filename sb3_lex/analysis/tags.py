@@ -23,6 +23,8 @@ from typing import Any
 
 import yaml
 
+from sb3_lex.common.naming import LEXICOGRAPHIC_ALGOS
+
 __all__ = [
     "RunTags",
     "UnsafeFileError",
@@ -78,8 +80,8 @@ class RunTags:
 
     @property
     def is_lexicographic(self) -> bool:
-        """True for a lexicographic agent (algo ``lex_dqn`` or the ``LEX`` model tag)."""
-        return self.algo == "lex_dqn" or "LEX" in self.model
+        """True for a lexicographic agent (algo ``lex_dqn`` or ``lex_sac``, or the ``LEX`` / ``LEXSAC`` model tag)."""
+        return self.algo in LEXICOGRAPHIC_ALGOS or "LEX" in self.model or "LEXSAC" in self.model
 
     @property
     def tag_set(self) -> frozenset[str]:

@@ -53,6 +53,8 @@ __all__ = [
 RUN_RECORD_FILE = "run.json"
 #: algorithm name -> model tag
 ALGO_TAGS = {"binned_dqn": "BIN", "lex_dqn": "LEX", "lex_sac": "LEXSAC"}
+#: the algorithms whose objectives are in priority order (the others learn a weighted sum)
+LEXICOGRAPHIC_ALGOS = ("lex_dqn", "lex_sac")
 #: the longest folder name :func:`folder_name` returns (longer ones are cut and end in a hash of the label)
 MAX_FOLDER_NAME = 150
 _ALGO_NAME = re.compile(r"[a-z][a-z0-9_]*")
@@ -175,16 +177,17 @@ def model_tags(algo: str, hyperparams: Mapping[str, Any]) -> list[str]:
 
 def reward_tags(algo: str, objectives: ObjectivesSpec | None) -> str:
     """
-    :param algo: the algorithm's name; ``"lex_dqn"`` is lexicographic, any other learns a weighted sum
+    :param algo: the algorithm's name; those of :data:`LEXICOGRAPHIC_ALGOS` are lexicographic, any other learns a
+        weighted sum
     :param objectives: the objective spec (see :func:`~sb3_lex.parse_objectives`), None for the env's own reward
     :return: ``"[HLT,5FWD,CST]"`` (lexicographic), ``"[5FWD] [HLT] [CST]"`` (weighted sum) or ``"[ENV]"``
     """
     _check_algo(algo)
     if objectives is None:
-        if algo == "lex_dqn":
-            raise ValueError("A lex_dqn run needs objectives, e.g. '[5FWD,HLT,CST]'")
+        if algo in LEXICOGRAPHIC_ALGOS:
+            raise ValueError(f"A {algo} run needs objectives, e.g. '[5FWD,HLT,CST]'")
         return "[ENV]"
-    if algo == "lex_dqn":
+    if algo in LEXICOGRAPHIC_ALGOS:
         return format_objectives(objectives)
     return " ".join(f"[{objective.tag}]" for objective in parse_objectives(objectives))
 
@@ -198,6 +201,10 @@ def _layers_tag(net_arch: Any) -> str:
     if len(set(layers)) == 1:
         return str(layers[0]) if len(layers) == 2 else f"{layers[0]}x{len(layers)}"
     return "-".join(map(str, layers))
+
+
+#: the hidden layers of an algorithm's policy when ``net_arch`` is not given (SB3's defaults; the others: [64, 64])
+DEFAULT_NET_ARCH: dict[str, tuple[int, ...]] = {"sac": (256, 256), "lex_sac": (256, 256), "td3": (400, 300)}
 
 
 def size_tag(hyperparams: Mapping[str, Any], default_net_arch: Any = (64, 64)) -> str:
@@ -224,7 +231,8 @@ def run_label(algo: str, env_id: str, hyperparams: Mapping[str, Any], objectives
     if not isinstance(env_id, str) or not env_id.strip():
         raise ValueError(f"env_id must be a non-empty string, got {env_id!r}")
     tags = " ".join(f"[{tag}]" for tag in model_tags(algo, hyperparams))
-    return f"{env_id} {tags} | {reward_tags(algo, objectives)} {size_tag(_resolved(algo, hyperparams))}"
+    size = size_tag(_resolved(algo, hyperparams), DEFAULT_NET_ARCH.get(algo, (64, 64)))
+    return f"{env_id} {tags} | {reward_tags(algo, objectives)} {size}"
 
 
 def folder_name(label: str) -> str:
@@ -323,7 +331,7 @@ def make_run_record(
     """
     if objectives is None:
         objectives_text = None
-    elif algo == "lex_dqn":
+    elif algo in LEXICOGRAPHIC_ALGOS:
         objectives_text = format_objectives(objectives)
     else:
         objectives_text = "+".join(objective.tag for objective in parse_objectives(objectives))
@@ -336,7 +344,7 @@ def make_run_record(
         "tags": {
             "model": model_tags(algo, hyperparams),
             "reward": reward_tags(algo, objectives),
-            "size": size_tag(_resolved(algo, hyperparams)),
+            "size": size_tag(_resolved(algo, hyperparams), DEFAULT_NET_ARCH.get(algo, (64, 64))),
         },
         "hyperparams": json_safe(dict(hyperparams)),
         **{key: json_safe(value) for key, value in extra.items()},

@@ -275,15 +275,18 @@ def run_test_phase(
     folder = Path(run_folder)
     record = read_run_record(folder)
     algo = record.get("algo")
-    if algo not in ALGOS:
-        raise ValueError(f"{folder / RUN_RECORD_FILE} names algo {algo!r}; the test phase loads {sorted(ALGOS)}")
+    from rl_zoo3.utils import ALGOS as ZOO_ALGOS  # SB3's and sb3-contrib's (a grid's scalar SAC, say)
+
+    algos = {**ZOO_ALGOS, **ALGOS}
+    if algo not in algos:
+        raise ValueError(f"{folder / RUN_RECORD_FILE} names algo {algo!r}; the test phase loads {sorted(algos)}")
     try:
         path = Path(model_path) if model_path is not None else find_model(folder, record.get("env"))
     except NoModelError as error:
         raise NoModelError(f"{error}: give the model with --model PATH.zip") from None
     if not path.is_file():
         raise NoModelError(f"the model {path} does not exist")
-    model = ALGOS[algo].load(path, device=device)
+    model = algos[algo].load(path, device=device)
     base = gym.make(record["env"])
     n_bins = None
     if isinstance(base.action_space, spaces.Box) and not isinstance(model.action_space, spaces.Box):  # Box models: no bins
