@@ -308,6 +308,26 @@ class LagrangianRule:
         )  # fmt: skip
         return True
 
+    def observe(
+        self, episode_returns: np.ndarray, infos: Sequence[dict[str, Any]], dones: np.ndarray, num_timesteps: int
+    ) -> bool:
+        """
+        Add one env step's reward vectors (``info["vector_reward"]``) to each env's running episode return, and fold
+        in the episodes that ended (:meth:`end_episode`), starting those envs' returns again from 0.
+
+        :param episode_returns: each env's return vector of its running episode, ``(n_envs, K)``, updated in place
+        :param infos: the step's infos, one per env
+        :param dones: which envs' episodes ended at this step
+        :param num_timesteps: the env steps so far
+        :return: whether an episode was folded in (the weights may have changed)
+        """
+        episode_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
+        folded = False
+        for env_index in np.flatnonzero(dones):
+            folded = self.end_episode(episode_returns[env_index], num_timesteps) or folded
+            episode_returns[env_index] = 0.0
+        return folded
+
     def record(self, logger: Logger) -> None:
         """Log each objective's weight and smoothed return, and each constraint's multiplier, bound and margin."""
         weights, bounds, state = self.weights(), self.bounds(), self.state

@@ -10,9 +10,10 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from torch.nn import functional as F
 
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, action_values
-from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
+from sb3_lex.common.buffers import VectorRewardReplayBuffer
 from sb3_lex.common.checks import check_choice, check_int, check_number, check_numbers
 from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
+from sb3_lex.common.objectives import n_objectives_of, vector_reward_buffer
 from sb3_lex.common.selection import SlackSpec, preferred_set_sizes
 from sb3_lex.lex_dqn.policies import (
     DEFAULT_ABSOLUTE_SLACK,
@@ -134,36 +135,11 @@ class LexDQN(BinnedDQN):
         if _init_setup_model:
             self._setup_model()
 
-    def _env_reward_size(self) -> int | None:
-        if self.env is None:
-            return None
-        try:
-            reward_space = self.env.get_attr("reward_space", indices=0)[0]
-        except AttributeError:
-            return None
-        return int(np.prod(reward_space.shape))
-
     def _setup_model(self) -> None:
-        reward_size = self._env_reward_size()
-        if self.n_objectives is None:
-            if reward_size is None:
-                raise ValueError(
-                    "LexDQN needs n_objectives or an env with a reward_space: wrap the env in "
-                    "sb3_lex.MultiObjectiveReward(env, '[5FWD,HLT,CST]') or pass n_objectives=K"
-                )
-            self.n_objectives = reward_size
-        if reward_size is not None and reward_size != self.n_objectives:
-            raise ValueError(f"n_objectives={self.n_objectives} but the env's reward_space has {reward_size} objectives")
-
-        if self.replay_buffer_class is None:
-            if self.n_steps > 1:
-                self.replay_buffer_class = VectorRewardNStepReplayBuffer
-                self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
-            else:
-                self.replay_buffer_class = VectorRewardReplayBuffer
-        elif not issubclass(self.replay_buffer_class, VectorRewardReplayBuffer):
-            raise TypeError(f"LexDQN needs a VectorRewardReplayBuffer (sub)class, got {self.replay_buffer_class}")
-        self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_objectives": self.n_objectives}
+        self.n_objectives = n_objectives_of(self.env, self.n_objectives, "LexDQN")
+        self.replay_buffer_class, self.replay_buffer_kwargs = vector_reward_buffer(
+            self.replay_buffer_class, self.replay_buffer_kwargs, self.n_steps, self.gamma, self.n_objectives, "LexDQN"
+        )
         self.policy_kwargs = {
             **self.policy_kwargs,
             "n_objectives": self.n_objectives,
@@ -210,13 +186,10 @@ class LexDQN(BinnedDQN):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        if self.lagrangian is not None:
-            self._episode_vector_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
-            for env_index in np.flatnonzero(dones):
-                if self.lagrangian.end_episode(self._episode_vector_returns[env_index], self.num_timesteps):
-                    self._apply_objective_weights()
-                    self.lagrangian.record(self.logger)
-                self._episode_vector_returns[env_index] = 0.0
+        rule = self.lagrangian
+        if rule is not None and rule.observe(self._episode_vector_returns, infos, dones, self.num_timesteps):
+            self._apply_objective_weights()
+            rule.record(self.logger)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     def _setup_learn(

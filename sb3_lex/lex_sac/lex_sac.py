@@ -10,9 +10,10 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_lex.common.buffers import VectorRewardNStepReplayBuffer, VectorRewardReplayBuffer
+from sb3_lex.common.buffers import VectorRewardReplayBuffer
 from sb3_lex.common.checks import check_int, is_number
 from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
+from sb3_lex.common.objectives import n_objectives_of, vector_reward_buffer
 from sb3_lex.lex_sac.policies import CnnPolicy, LexContinuousCritic, LexSACPolicy, MlpPolicy
 
 SelfLexSAC = TypeVar("SelfLexSAC", bound="LexSAC")
@@ -122,38 +123,13 @@ class LexSAC(SAC):
         if _init_setup_model:
             self._setup_model()
 
-    def _env_reward_size(self) -> int | None:
-        if self.env is None:
-            return None
-        try:
-            reward_space = self.env.get_attr("reward_space", indices=0)[0]
-        except AttributeError:
-            return None
-        return int(np.prod(reward_space.shape))
-
     def _setup_model(self) -> None:
-        reward_size = self._env_reward_size()
-        if self.n_objectives is None:
-            if reward_size is None:
-                raise ValueError(
-                    "LexSAC needs n_objectives or an env with a reward_space: wrap the env in "
-                    "sb3_lex.MultiObjectiveReward(env, '[5FWD,HLT,CST]') or pass n_objectives=K"
-                )
-            self.n_objectives = reward_size
-        if reward_size is not None and reward_size != self.n_objectives:
-            raise ValueError(f"n_objectives={self.n_objectives} but the env's reward_space has {reward_size} objectives")
+        self.n_objectives = n_objectives_of(self.env, self.n_objectives, "LexSAC")
         if isinstance(self.observation_space, spaces.Dict):
             raise ValueError(f"LexSAC does not support Dict observation spaces, got {self.observation_space}")
-
-        if self.replay_buffer_class is None:
-            if self.n_steps > 1:
-                self.replay_buffer_class = VectorRewardNStepReplayBuffer
-                self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
-            else:
-                self.replay_buffer_class = VectorRewardReplayBuffer
-        elif not issubclass(self.replay_buffer_class, VectorRewardReplayBuffer):
-            raise TypeError(f"LexSAC needs a VectorRewardReplayBuffer (sub)class, got {self.replay_buffer_class}")
-        self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_objectives": self.n_objectives}
+        self.replay_buffer_class, self.replay_buffer_kwargs = vector_reward_buffer(
+            self.replay_buffer_class, self.replay_buffer_kwargs, self.n_steps, self.gamma, self.n_objectives, "LexSAC"
+        )
         self.policy_kwargs = {**self.policy_kwargs, "n_objectives": self.n_objectives}
         with warnings.catch_warnings():
             # OffPolicyAlgorithm warns that n_steps is ignored with a replay_buffer_class: here it chose the class
@@ -193,12 +169,9 @@ class LexSAC(SAC):
         # First the buffer, whose error names what is missing when an env gives no info["vector_reward"]
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         assert self.lagrangian is not None
-        self._episode_vector_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
-        for env_index in np.flatnonzero(dones):
-            if self.lagrangian.end_episode(self._episode_vector_returns[env_index], self.num_timesteps):
-                self._apply_objective_weights()
-                self.lagrangian.record(self.logger)
-            self._episode_vector_returns[env_index] = 0.0
+        if self.lagrangian.observe(self._episode_vector_returns, infos, dones, self.num_timesteps):
+            self._apply_objective_weights()
+            self.lagrangian.record(self.logger)
 
     def _setup_learn(
         self,
