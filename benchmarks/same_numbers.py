@@ -22,7 +22,11 @@ from typing import Any
 
 import numpy as np
 
-LAGRANGIAN = {"base_weights": [1, 0.2, 1], "forgetting": 0.01, "relax": 0.1, "warmup_steps": 0}
+# Ant's tolerances written out: the rule's own defaults changed after the lean classes (1% and 1 standard error)
+LAGRANGIAN = {
+    "base_weights": [1, 0.2, 1], "tolerance": 0.05, "noise_tolerance": 2.0, "forgetting": 0.01, "relax": 0.1,
+    "warmup_steps": 0,
+}  # fmt: skip
 HEALTH_FIRST_WRAPPERS = (
     "env_wrapper:[{'sb3_lex.MultiObjectiveReward': {'objectives': '[HLT,5FWD,CST]'}}, "
     "{'sb3_lex.MultiDiscreteToBox': {'n_bins': 7}}]"

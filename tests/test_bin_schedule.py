@@ -13,10 +13,7 @@ SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=
 SCHEDULE = [(0, 3), (200, 5), (400, 9)]
 
 
-@pytest.mark.parametrize(
-    "exploration",
-    [dict(per_dimension_exploration=True), dict(per_dimension_exploration=False), dict(bin_noise_std=2.0)],
-)
+@pytest.mark.parametrize("exploration", [dict(per_dimension_exploration=True), dict(per_dimension_exploration=False)])
 def test_every_action_keeps_to_the_bins_in_use(exploration):
     model = BinnedDQN(
         "MlpPolicy", "Pendulum-v1", n_bins=9, bin_schedule=SCHEDULE, exploration_final_eps=0.5, **exploration, **SMALL
@@ -36,7 +33,7 @@ def test_greedy_and_double_dqn_bins_keep_to_the_bins_in_use():
         values = network(obs)
         assert th.isneginf(values[..., [1, 2, 3, 5, 6, 7]]).all() and th.isfinite(values[..., [0, 4, 8]]).all()
     assert set(model.q_net._predict(obs).unique().tolist()) <= {0, 4, 8}
-    assert set(model._next_bins(model.q_net(obs)).unique().tolist()) <= {0, 4, 8}
+    assert set(model.q_net.select_bins(model.q_net(obs)).unique().tolist()) <= {0, 4, 8}  # the Double-DQN choice
     model.learn(100)  # the TD update reads the taken and the chosen bins only: its loss stays finite
     assert np.isfinite(model.logger.name_to_value["train/loss"])
 

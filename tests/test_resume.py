@@ -294,3 +294,12 @@ def test_one_naming_rule_and_one_finder_for_every_prefix(tmp_path):
     moved.parent.mkdir(parents=True)
     (tmp_path / "rl_model_100_steps.zip").rename(moved)
     assert latest_checkpoint(tmp_path / "run", "rl_model").model_path == moved
+
+
+def test_a_model_without_tensorboard_resumes_with_the_logger_learn_would_make(tmp_path):
+    env = lambda: DummyVecEnv([LexChoiceEnv])  # noqa: E731
+    model = LexDQN("MlpPolicy", env(), learning_starts=50, batch_size=16, buffer_size=500, seed=0)  # no tensorboard_log
+    model.learn(200, callback=ResumableCheckpointCallback(save_freq=100, save_path=str(tmp_path)))
+    loaded = load_checkpoint(str(tmp_path), LexDQN, env())
+    assert loaded.num_timesteps == 200 and loaded.tensorboard_log is None
+    assert resume_learning(loaded, 300).num_timesteps == 300

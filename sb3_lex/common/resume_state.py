@@ -32,6 +32,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EventCallback
 from stable_baselines3.common.monitor import Monitor, ResultsWriter
+from stable_baselines3.common.utils import configure_logger
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 __all__ = [
@@ -250,6 +251,8 @@ def restore_resume_state(model: BaseAlgorithm, state: dict[str, Any], callback: 
     if state.get("cuda") is not None and th.cuda.is_available():
         th.cuda.set_rng_state_all([th.from_numpy(s) for s in state["cuda"]])
     model.action_space.np_random.bit_generator.state = state["action_space"]
+    if getattr(model, "_logger", None) is None:  # no TensorBoard run to continue: the logger learn() would make
+        model.set_logger(configure_logger(model.verbose, None, "", reset_num_timesteps=False))
     logger = model.logger
     logger.name_to_value.update(state["logger"]["values"])
     logger.name_to_count.update(state["logger"]["counts"])

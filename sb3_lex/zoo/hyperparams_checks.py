@@ -15,6 +15,7 @@ from typing import Any
 import rl_zoo3.exp_manager
 from rl_zoo3.utils import ALGOS, get_class_by_name
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_lex.zoo.hyperparams_files import HyperparameterError
 
@@ -161,7 +162,8 @@ def constructor_annotations(algo_class: type) -> dict[str, Any]:
         if "__init__" not in vars(cls) or cls is object:
             continue
         try:
-            found = typing.get_type_hints(cls.__init__)
+            # SB3's GymEnv names VecEnv as a forward reference, which the class's module need not import
+            found = typing.get_type_hints(cls.__init__, localns={"VecEnv": VecEnv})
         except Exception:  # hints that do not resolve: nothing is checked for that class
             found = {}
         hints.update({key: value for key, value in found.items() if key not in hints and key != "return"})
