@@ -106,6 +106,22 @@ def csv_table(results: dict[str, Any]) -> str:
     return buffer.getvalue()
 
 
+#: the README's GIF: the study's seed 20, the models its test phase tested
+GIF_SEED = 20
+GIF_STUDY = HERE / "study"
+
+
+def gif_caption(study: Path = GIF_STUDY, seed: int = GIF_SEED) -> str:
+    """:return: the README's caption of the GIF: that seed's test-phase numbers, group by group"""
+    runs = {run["group"]: run for run in run_scores(study).values() if run["seed"] == seed}
+    parts = [
+        f"{group} FWD {run['FWD']:.0f}, {run['length']:.0f} steps, CST {run['CST']:.0f}, "
+        f"{run['ended early']:.0f} of {run['episodes']} ended early"
+        for group, run in sorted(runs.items(), key=lambda item: list(GROUPS.values()).index(item[0]))
+    ]
+    return f"Test phase of seed {seed}'s best models (20 greedy episodes each): " + "; ".join(parts) + "."
+
+
 def readme_with(readme: str, table: str) -> str:
     """:return: the README with ``table`` between the markers (which it must have)"""
     start, end = readme.index(MARKERS[0]) + len(MARKERS[0]), readme.index(MARKERS[1])

@@ -50,3 +50,11 @@ def test_the_readme_shows_the_recorded_results() -> None:
     results = json.loads(study_headline.RESULTS.read_text())
     assert shown == study_headline.markdown_table(results)
     assert study_headline.CSV.read_text() == study_headline.csv_table(results)
+
+
+def test_the_gifs_caption_gives_its_seeds_test_phase_numbers() -> None:
+    readme = (ROOT / "README.md").read_text()
+    assert "docs/_static/ant_walking.gif" in readme and (ROOT / "docs" / "_static" / "ant_walking.gif").is_file()
+    caption = study_headline.gif_caption()
+    assert caption.startswith("Test phase of seed 20's best models") and caption.count("ended early") == 3
+    assert caption in readme
