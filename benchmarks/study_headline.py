@@ -6,9 +6,10 @@ group improves on the scalar one, with its interval (sb3_lex.analysis's statisti
     python benchmarks/study_headline.py runs/study            # prints the table
     python benchmarks/study_headline.py runs/study --write    # and records it: benchmarks/study_results.json,
                                                               # benchmarks/study_headline.csv (the docs' table)
-                                                              # and the README's table between its markers
+                                                              # and the table between its markers in the
+                                                              # README and at the top of benchmarks/RESULTS.md
 
-tests/test_study_headline.py fails when the README's table is not the one the recorded results give.
+tests/test_study_headline.py fails when the README's or RESULTS.md's table is not the one the recorded results give.
 """
 
 import argparse
@@ -26,6 +27,8 @@ HERE = Path(__file__).parent
 RESULTS = HERE / "study_results.json"
 CSV = HERE / "study_headline.csv"
 README = HERE.parent / "README.md"
+#: the files that show the table between the markers
+SHOWN_IN = (README, HERE / "RESULTS.md")
 MARKERS = ("<!-- study headline: benchmarks/study_headline.py writes this table -->", "<!-- end of the study headline -->")
 #: run folder prefix -> group
 GROUPS = {
@@ -77,6 +80,51 @@ def headline(runs: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return {"runs": runs, "groups": groups, "improvement": improvement}
 
 
+def bars(results: dict[str, Any]) -> dict[str, Any]:
+    """
+    :return: the issue's bars on the groups' plain means over runs (health first: length >= 950 and FWD >= 300;
+        FWD first: FWD >= the scalar agent's, length >= 850, a control cost at least 30% lower), each with the
+        means it compares and whether it is met
+    """
+    means = {
+        group: {objective: float(np.mean([run[objective] for run in results["runs"].values() if run["group"] == group]))
+                for objective in OBJECTIVES}
+        for group in results["groups"]
+    }  # fmt: skip
+    scalar, fwd_first, health_first = (means.get(group) for group in GROUPS.values())
+    checks = {}
+    if health_first:
+        checks["health first: length >= 950"] = (health_first["length"], 950.0)
+        checks["health first: FWD >= 300"] = (health_first["FWD"], 300.0)
+    if fwd_first and scalar:
+        checks["FWD first: FWD >= the scalar agent's"] = (fwd_first["FWD"], scalar["FWD"])
+        checks["FWD first: length >= 850"] = (fwd_first["length"], 850.0)
+        checks["FWD first: CST at least 30% lower (>= 0.7 x the scalar agent's)"] = (fwd_first["CST"], 0.7 * scalar["CST"])
+    return {"means": means, "bars": {name: [value, bar, bool(value >= bar)] for name, (value, bar) in checks.items()}}
+
+
+def answer_quotes(results: dict[str, Any]) -> list[str]:
+    """
+    :return: the numbers that the answer's paragraph (after the table, in the README, RESULTS.md and the study's
+        docs page) quotes, as it writes them: each lexicographic group's P(more FWD) and P(lower cost), every
+        group's CST IQM, and the means of the bars
+    """
+    scalar, fwd_first, health_first = GROUPS.values()
+    means, odds = results["means"], results["improvement"]
+    return [
+        *(_cell(*odds[group][objective], digits=2) for group in (fwd_first, health_first) for objective in ("FWD", "CST")),
+        *(f"{results['groups'][group]['CST'][0]:.0f}" for group in GROUPS.values()),
+        f"{means[health_first]['length']:.0f} steps", f"FWD {means[health_first]['FWD']:.0f}",
+        f"FWD ({means[fwd_first]['FWD']:.0f})", f"({means[scalar]['FWD']:.0f})", f"length ({means[fwd_first]['length']:.0f})",
+    ]  # fmt: skip
+
+
+def answer_paragraph(text: str) -> str:
+    """:return: the paragraph right after the table's end marker in ``text``"""
+    after = text[text.index(MARKERS[1]) + len(MARKERS[1]) :].strip()
+    return " ".join(after.split("\n\n", 1)[0].split())
+
+
 def _cell(value: float, low: float, high: float, digits: int = 0) -> str:
     interval = "" if np.isnan(low) else f" [{low:.{digits}f}, {high:.{digits}f}]"
     return f"{value:.{digits}f}{interval}"
@@ -122,10 +170,15 @@ def gif_caption(study: Path = GIF_STUDY, seed: int = GIF_SEED) -> str:
     return f"Test phase of seed {seed}'s best models (20 greedy episodes each): " + "; ".join(parts) + "."
 
 
-def readme_with(readme: str, table: str) -> str:
-    """:return: the README with ``table`` between the markers (which it must have)"""
-    start, end = readme.index(MARKERS[0]) + len(MARKERS[0]), readme.index(MARKERS[1])
-    return f"{readme[:start]}\n{table}\n{readme[end:]}"
+def shown_table(text: str) -> str:
+    """:return: what ``text`` (the README, RESULTS.md) shows between the markers (which it must have)"""
+    return text[text.index(MARKERS[0]) + len(MARKERS[0]) : text.index(MARKERS[1])].strip()
+
+
+def with_table(text: str, table: str) -> str:
+    """:return: ``text`` with ``table`` between the markers (which it must have)"""
+    start, end = text.index(MARKERS[0]) + len(MARKERS[0]), text.index(MARKERS[1])
+    return f"{text[:start]}\n{table}\n{text[end:]}"
 
 
 def main() -> None:
@@ -138,11 +191,15 @@ def main() -> None:
         raise SystemExit(f"{args.study}: no run with a test phase yet")
     table = markdown_table(results)
     print(table)
+    results.update(bars(results))
+    for name, (value, bar, met) in results["bars"].items():
+        print(f"{name}: mean {value:.1f} against {bar:.1f}: {'met' if met else 'missed'}")
     if args.write:
         RESULTS.write_text(json.dumps(results, indent=1) + "\n")
         CSV.write_text(csv_table(results))
-        README.write_text(readme_with(README.read_text(), table))
-        print(f"wrote {RESULTS}, {CSV} and the README's table")
+        for path in SHOWN_IN:
+            path.write_text(with_table(path.read_text(), table))
+        print(f"wrote {RESULTS}, {CSV} and the table in " + ", ".join(str(path) for path in SHOWN_IN))
 
 
 if __name__ == "__main__":

@@ -40,16 +40,29 @@ def test_the_headline_of_a_small_study(tmp_path: Path) -> None:
     assert table.splitlines()[2].startswith("| BinnedDQN `5FWD+HLT+CST` | 3 | 150 [") and "| 1.00" in table
 
 
-def test_the_readme_shows_the_recorded_results() -> None:
-    readme = (ROOT / "README.md").read_text()
-    start, end = (readme.index(marker) for marker in study_headline.MARKERS)
-    shown = readme[start + len(study_headline.MARKERS[0]) : end].strip()
+@pytest.mark.parametrize("path", study_headline.SHOWN_IN, ids=lambda path: path.name)
+def test_the_readme_and_results_md_show_the_recorded_results(path: Path) -> None:
+    shown = study_headline.shown_table(path.read_text())
     if not study_headline.RESULTS.is_file():
         assert shown == "Not in yet: the study's runs are under way."
         return
     results = json.loads(study_headline.RESULTS.read_text())
     assert shown == study_headline.markdown_table(results)
     assert study_headline.CSV.read_text() == study_headline.csv_table(results)
+
+
+def test_the_docs_page_shows_the_recorded_csv() -> None:
+    page = (ROOT / "docs" / "guide" / "study.rst").read_text()
+    assert ":file: ../../benchmarks/study_headline.csv" in page
+
+
+@pytest.mark.parametrize("path", [*study_headline.SHOWN_IN, ROOT / "docs" / "guide" / "study.rst"], ids=lambda path: path.name)
+def test_the_answer_quotes_the_recorded_results(path: Path) -> None:
+    """The answer's paragraph after the table quotes the recorded IQMs, probabilities and means as they are."""
+    results = json.loads(study_headline.RESULTS.read_text())
+    paragraph = study_headline.answer_paragraph(path.read_text())
+    missing = [quote for quote in study_headline.answer_quotes(results) if quote not in paragraph]
+    assert not missing, f"{path.name}'s answer does not quote {missing}: {paragraph[:200]}..."
 
 
 def test_the_gifs_caption_gives_its_seeds_test_phase_numbers() -> None:
