@@ -417,6 +417,31 @@ def test_the_study_grid_holds_each_groups_configuration_and_main_is_it() -> None
     assert scalar["train_freq"] == fwd_first["train_freq"] == 4 and "PeriodicResetCallback" not in str(scalar["callback"])
 
 
+def test_the_actor_critic_grid_is_sac_against_lex_sac_on_rl_zoos_entry() -> None:
+    """Issue 39's study: 9 runs of SAC / LexSAC on three seeds and one SAC run on Ant's own reward, from RL Zoo's entry."""
+    from sb3_lex.zoo import load_hyperparams
+
+    grid = GRID_ALIASES["actor_critic"]
+    runs = expand(grid, [0, 1, 2], budget="main", points="^(scalar|lex)")
+    assert len(runs) == 9 and {run.seed for run in runs} == {0, 1, 2}
+    points = {run.point.name: run.point for run in runs}
+    assert sorted(points) == ["lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]", "scalar [5FWD] [HLT] [CST]"]
+    check = expand(grid, [0], budget="main", points="^check")
+    assert [(run.point.algo, run.point.hyperparams.get("env_wrapper")) for run in check] == [("sac", None)]
+    names = ("scalar [5FWD] [HLT] [CST]", "lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]")
+    scalar, fwd_first, health_first = (points[name].hyperparams for name in names)
+    assert points["scalar [5FWD] [HLT] [CST]"].algo == "sac" and points["lex [5FWD,HLT,CST]"].algo == "lex_sac"
+    assert scalar["env_wrapper"] == [{"sb3_lex.MultiObjectiveReward": {"objectives": "5FWD+HLT+CST", "scalar_reward": "sum"}}]
+    assert all(run.point.hyperparams["n_timesteps"] == 300_000 and run.test_episodes == 20 for run in [*runs, *check])
+    # LexSAC FWD first is the zoo's LexSAC entry for Ant-v4 (RL Zoo's SAC entry and LexDQN's rule), 300k steps
+    zoo = load_hyperparams("lex_sac", "Ant-v4")
+    assert {key: value for key, value in fwd_first.items() if key != "n_timesteps"} == {
+        key: value for key, value in zoo.items() if key != "n_timesteps"
+    }
+    assert health_first["lagrangian_kwargs"] == {**zoo["lagrangian_kwargs"], "base_weights": [1, 0.2, 1]}
+    assert health_first["env_wrapper"] == [{"sb3_lex.MultiObjectiveReward": {"objectives": "[HLT,5FWD,CST]"}}]
+
+
 def test_a_change_of_the_zoo_recipe_leaves_the_study_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The study's configurations are written out in its grid: a later recipe change does not change its runs."""
     import shutil
