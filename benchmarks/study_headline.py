@@ -4,6 +4,8 @@ its 20 greedy episodes) with a 95% stratified-bootstrap interval, and the probab
 group improves on the scalar one, with its interval (sb3_lex.analysis's statistics, the report's).
 
     python benchmarks/study_headline.py runs/study            # prints the table
+    python benchmarks/study_headline.py runs/main --against benchmarks/study_results.json   # make main's runs
+                                                              # against the study's intervals
     python benchmarks/study_headline.py runs/study --write    # and records it: benchmarks/study_results.json,
                                                               # benchmarks/study_headline.csv (the docs' table)
                                                               # and the table between its markers in the
@@ -16,6 +18,7 @@ import argparse
 import csv
 import io
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -181,11 +184,40 @@ def with_table(text: str, table: str) -> str:
     return f"{text[:start]}\n{table}\n{text[end:]}"
 
 
+def against_study(runs: dict[str, dict[str, Any]], study: dict[str, Any]) -> list[list[str]]:
+    """
+    :param runs: another run set's scores (``make main``'s: the same grid on other seeds), from :func:`run_scores`
+    :param study: the study's recorded results (:func:`headline`)
+    :return: a header row, then per group and objective: the runs' values, their mean, the study's IQM and
+        interval, and where the mean falls (``inside``, ``above`` or ``below`` the interval)
+    """
+    rows = [["group", "objective", "runs", "mean", "study IQM [95% interval]", "mean against the interval"]]
+    for group in GROUPS.values():
+        members = sorted((run for run in runs.values() if run["group"] == group), key=lambda run: run["seed"])
+        if not members or group not in study["groups"]:
+            continue
+        for objective in OBJECTIVES:
+            values = [run[objective] for run in members]
+            mean, (iqm, low, high) = float(np.mean(values)), study["groups"][group][objective]
+            where = "inside" if low <= mean <= high else "above" if mean > high else "below"
+            digits = 1 if objective == "ended early" else 0
+            shown = ", ".join(f"{value:.{digits}f}" for value in values)
+            rows.append([group, objective, shown, f"{mean:.{digits}f}", _cell(iqm, low, high, digits), where])
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("study", type=Path, help="the study's output folder (sb3-lex benchmark study ... -o FOLDER)")
     parser.add_argument("--write", action="store_true", help="record the results and write the README's and the docs' tables")
+    parser.add_argument(
+        "--against", type=Path, metavar="STUDY_RESULTS", help="instead: compare these runs with the study's recorded results"
+    )
     args = parser.parse_args()
+    if args.against is not None:
+        rows = against_study(run_scores(args.study), json.loads(args.against.read_text()))
+        csv.writer(sys.stdout, lineterminator="\n").writerows([[cell.replace("`", "") for cell in row] for row in rows])
+        return
     results = headline(run_scores(args.study))
     if not results["runs"]:
         raise SystemExit(f"{args.study}: no run with a test phase yet")

@@ -71,3 +71,16 @@ def test_the_gifs_caption_gives_its_seeds_test_phase_numbers() -> None:
     caption = study_headline.gif_caption()
     assert caption.startswith("Test phase of seed 20's best models") and caption.count("ended early") == 3
     assert caption in readme
+
+
+def test_make_mains_runs_against_the_studys_intervals(tmp_path: Path) -> None:
+    for seed, fwd in enumerate([100, 200, 150], start=20):
+        _run(tmp_path / "study", f"scalar_5FWD_HLT_CST__s{seed}", fwd, -400, 800, 10)
+    study = study_headline.headline(study_headline.run_scores(tmp_path / "study"))
+    _run(tmp_path / "main", "scalar_5FWD_HLT_CST__s0", 500, -400, 800, 10)
+    _run(tmp_path / "main", "scalar_5FWD_HLT_CST__s1", 300, -400, 800, 10)
+    header, *rows = study_headline.against_study(study_headline.run_scores(tmp_path / "main"), study)
+    assert header[-1] == "mean against the interval" and len(rows) == len(study_headline.OBJECTIVES)
+    fwd = next(row for row in rows if row[1] == "FWD")
+    assert fwd[2:4] == ["500, 300", "400"] and fwd[-1] == "above"  # the study's FWD: 100-200
+    assert next(row for row in rows if row[1] == "CST")[-1] == "inside"  # every run at -400: the interval [-400, -400]
