@@ -4,12 +4,13 @@ its 20 greedy episodes) with a 95% stratified-bootstrap interval, and the probab
 group improves on the scalar one, with its interval (sb3_lex.analysis's statistics, the report's).
 
     python benchmarks/study_headline.py runs/study            # prints the table
-    python benchmarks/study_headline.py runs/main --against benchmarks/study_results.json   # make main's runs
-                                                              # against the study's intervals
     python benchmarks/study_headline.py runs/study --write    # and records it: benchmarks/study_results.json,
                                                               # benchmarks/study_headline.csv (the docs' table)
                                                               # and the table between its markers in the
                                                               # README and at the top of benchmarks/RESULTS.md
+    # make main's runs against the study's intervals (docs/guide/main_job.rst's table)
+    python benchmarks/study_headline.py runs/main --against benchmarks/study_results.json \
+        > benchmarks/main_job_against_study.csv
 
 tests/test_study_headline.py fails when the README's or RESULTS.md's table is not the one the recorded results give.
 """
@@ -18,7 +19,6 @@ import argparse
 import csv
 import io
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -151,10 +151,15 @@ def markdown_table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def csv_table(results: dict[str, Any]) -> str:
+def csv_text(rows: list[list[str]]) -> str:
+    """:return: ``rows`` as CSV, without markdown's backticks"""
     buffer = io.StringIO()
-    csv.writer(buffer, lineterminator="\n").writerows([[cell.replace("`", "") for cell in row] for row in table_rows(results)])
+    csv.writer(buffer, lineterminator="\n").writerows([[cell.replace("`", "") for cell in row] for row in rows])
     return buffer.getvalue()
+
+
+def csv_table(results: dict[str, Any]) -> str:
+    return csv_text(table_rows(results))
 
 
 #: the README's GIF: the study's seed 20, the models its test phase tested
@@ -216,7 +221,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.against is not None:
         rows = against_study(run_scores(args.study), json.loads(args.against.read_text()))
-        csv.writer(sys.stdout, lineterminator="\n").writerows([[cell.replace("`", "") for cell in row] for row in rows])
+        print(csv_text(rows), end="")
         return
     results = headline(run_scores(args.study))
     if not results["runs"]:

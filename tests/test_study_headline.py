@@ -84,3 +84,13 @@ def test_make_mains_runs_against_the_studys_intervals(tmp_path: Path) -> None:
     fwd = next(row for row in rows if row[1] == "FWD")
     assert fwd[2:4] == ["500, 300", "400"] and fwd[-1] == "above"  # the study's FWD: 100-200
     assert next(row for row in rows if row[1] == "CST")[-1] == "inside"  # every run at -400: the interval [-400, -400]
+
+
+def test_the_main_jobs_docs_table_is_its_recorded_runs_against_the_study() -> None:
+    """docs/guide/main_job.rst shows benchmarks/main_job_against_study.csv: make main's recorded runs, the study's record."""
+    rows = study_headline.against_study(
+        study_headline.run_scores(ROOT / "benchmarks" / "main_job"), json.loads(study_headline.RESULTS.read_text())
+    )
+    assert len(rows) == 1 + 3 * len(study_headline.OBJECTIVES)
+    assert (ROOT / "benchmarks" / "main_job_against_study.csv").read_text() == study_headline.csv_text(rows)
+    assert ":file: ../../benchmarks/main_job_against_study.csv" in (ROOT / "docs" / "guide" / "main_job.rst").read_text()
