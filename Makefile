@@ -5,7 +5,7 @@ PIP_INSTALL = python -m pip install -q -c constraints.txt
 
 # Set up and run the main job: a small reproduction of the study (sb3_lex/benchmark/grids/study.yml, "main" names
 # it): BinnedDQN on 5FWD+HLT+CST against LexDQN on [5FWD,HLT,CST] and [HLT,5FWD,CST], each with its configuration
-# of the study's protocol, on Ant-v4, 2 seeds, 300k steps each, 2 runs at a time (about 1 h on 2 idle cores), each
+# of the study's protocol, on Ant-v4, 2 seeds, 300k steps each, 2 runs at a time (54 min on 2 idle cores), each
 # followed by its test phase, then the report with its plots in runs/main/report/. Run it again to resume after a stop.
 main:
 	$(PIP_INSTALL) -e .
