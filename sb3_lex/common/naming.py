@@ -217,6 +217,11 @@ def size_tag(hyperparams: Mapping[str, Any], default_net_arch: Any = (64, 64)) -
     return f"[{_layers_tag(net_arch)},{int(hyperparams.get('batch_size', 32))}]"
 
 
+def _algo_size_tag(algo: str, hyperparams: Mapping[str, Any]) -> str:
+    """:return: :func:`size_tag` of ``algo``'s run, its left-out arguments at the algorithm's defaults"""
+    return size_tag(_resolved(algo, hyperparams), DEFAULT_NET_ARCH.get(algo, (64, 64)))
+
+
 def run_label(algo: str, env_id: str, hyperparams: Mapping[str, Any], objectives: ObjectivesSpec | None = None) -> str:
     """
     The label of a run, a pure function of its settings, e.g.
@@ -231,8 +236,7 @@ def run_label(algo: str, env_id: str, hyperparams: Mapping[str, Any], objectives
     if not isinstance(env_id, str) or not env_id.strip():
         raise ValueError(f"env_id must be a non-empty string, got {env_id!r}")
     tags = " ".join(f"[{tag}]" for tag in model_tags(algo, hyperparams))
-    size = size_tag(_resolved(algo, hyperparams), DEFAULT_NET_ARCH.get(algo, (64, 64)))
-    return f"{env_id} {tags} | {reward_tags(algo, objectives)} {size}"
+    return f"{env_id} {tags} | {reward_tags(algo, objectives)} {_algo_size_tag(algo, hyperparams)}"
 
 
 def folder_name(label: str) -> str:
@@ -344,7 +348,7 @@ def make_run_record(
         "tags": {
             "model": model_tags(algo, hyperparams),
             "reward": reward_tags(algo, objectives),
-            "size": size_tag(_resolved(algo, hyperparams), DEFAULT_NET_ARCH.get(algo, (64, 64))),
+            "size": _algo_size_tag(algo, hyperparams),
         },
         "hyperparams": json_safe(dict(hyperparams)),
         **{key: json_safe(value) for key, value in extra.items()},
