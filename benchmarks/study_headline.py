@@ -39,48 +39,57 @@ GROUPS = {
     "lex_5FWD-HLT-CST": "LexDQN `[5FWD,HLT,CST]`",
     "lex_HLT-5FWD-CST": "LexDQN `[HLT,5FWD,CST]`",
 }
-SCALAR = "BinnedDQN `5FWD+HLT+CST`"
 #: objective -> (the test phase's summary key, higher is better)
 OBJECTIVES = {"FWD": ("mean_FWD", True), "HLT": ("mean_HLT", True), "CST": ("mean_CST", True),
               "length": ("mean_ep_length", True), "ended early": (None, False)}  # fmt: skip
 
 
-def run_scores(study: Path) -> dict[str, dict[str, Any]]:
-    """:return: per finished run (a test phase written): its group, seed and each objective's score"""
+def run_scores(study: Path, groups: dict[str, str] = GROUPS) -> dict[str, dict[str, Any]]:
+    """
+    :param groups: run folder prefix -> group (a run of another prefix is left out)
+    :return: per finished run (a test phase written): its group, seed, return and each objective's score (those
+        its test phase measured: a run on the env's own reward has no FWD, HLT or CST)
+    """
     runs = {}
     for summary_path in sorted(study.glob("*__s*/test_phase/summary.json")):
         name = summary_path.parent.parent.name
         prefix, seed = name.rsplit("__s", 1)
-        if prefix not in GROUPS:
+        if prefix not in groups:
             continue
         summary = json.loads(summary_path.read_text())
-        scores = {objective: summary[key] for objective, (key, _) in OBJECTIVES.items() if key is not None}
+        scores = {objective: summary[key] for objective, (key, _) in OBJECTIVES.items() if key in summary}
         scores["ended early"] = summary["n_episodes"] - summary["cutoffs"]["time_limit"]
-        runs[name] = {"group": GROUPS[prefix], "seed": int(seed), "episodes": summary["n_episodes"], **scores}
+        scores["return"] = summary["mean_reward"]
+        runs[name] = {"group": groups[prefix], "seed": int(seed), "episodes": summary["n_episodes"], **scores}
     return runs
 
 
-def headline(runs: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """:return: per group and objective the IQM with its interval, and each lexicographic group's P(improvement)"""
-    by_group = {group: [run for run in runs.values() if run["group"] == group] for group in GROUPS.values()}
-    groups, improvement = {}, {}
+def headline(runs: dict[str, dict[str, Any]], groups: dict[str, str] = GROUPS) -> dict[str, Any]:
+    """
+    :param groups: as for :func:`run_scores`; the first is the scalar one
+    :return: per group and objective the IQM with its interval, and each lexicographic group's P(improvement)
+    """
+    scalar = next(iter(groups.values()))
+    by_group = {group: [run for run in runs.values() if run["group"] == group] for group in groups.values()}
+    stats, improvement = {}, {}
     for group, members in by_group.items():
-        if not members:
+        if not members or any(objective not in members[0] for objective in OBJECTIVES):
             continue
-        groups[group] = {"n": len(members), "seeds": sorted(run["seed"] for run in members)}
+        stats[group] = {"n": len(members), "seeds": sorted(run["seed"] for run in members)}
         for objective in OBJECTIVES:
             scores = np.array([run[objective] for run in members], dtype=np.float64)
             low, high = bootstrap_interval(scores, "iqm", confidence=0.95, seed=0)
-            groups[group][objective] = [interquartile_mean(scores), low, high]
-    for group, members in by_group.items():
-        if group == SCALAR or not members or not by_group[SCALAR]:
+            stats[group][objective] = [interquartile_mean(scores), low, high]
+    for group in stats:
+        members = by_group[group]
+        if group == scalar or scalar not in stats:
             continue
         improvement[group] = {}
         for objective, (_, higher) in OBJECTIVES.items():
             x = np.array([run[objective] for run in members], dtype=np.float64)
-            y = np.array([run[objective] for run in by_group[SCALAR]], dtype=np.float64)
+            y = np.array([run[objective] for run in by_group[scalar]], dtype=np.float64)
             improvement[group][objective] = list(probability_of_improvement(x if higher else -x, y if higher else -y, seed=0))
-    return {"runs": runs, "groups": groups, "improvement": improvement}
+    return {"runs": runs, "groups": stats, "improvement": improvement}
 
 
 def bars(results: dict[str, Any]) -> dict[str, Any]:
@@ -189,15 +198,16 @@ def with_table(text: str, table: str) -> str:
     return f"{text[:start]}\n{table}\n{text[end:]}"
 
 
-def against_study(runs: dict[str, dict[str, Any]], study: dict[str, Any]) -> list[list[str]]:
+def against_study(runs: dict[str, dict[str, Any]], study: dict[str, Any], groups: dict[str, str] = GROUPS) -> list[list[str]]:
     """
     :param runs: another run set's scores (``make main``'s: the same grid on other seeds), from :func:`run_scores`
     :param study: the study's recorded results (:func:`headline`)
+    :param groups: as for :func:`run_scores`
     :return: a header row, then per group and objective: the runs' values, their mean, the study's IQM and
         interval, and where the mean falls (``inside``, ``above`` or ``below`` the interval)
     """
     rows = [["group", "objective", "runs", "mean", "study IQM [95% interval]", "mean against the interval"]]
-    for group in GROUPS.values():
+    for group in groups.values():
         members = sorted((run for run in runs.values() if run["group"] == group), key=lambda run: run["seed"])
         if not members or group not in study["groups"]:
             continue

@@ -13,7 +13,8 @@ spec.loader.exec_module(study_headline)
 
 
 def _run(folder: Path, name: str, fwd: float, cst: float, length: float, time_limit: int) -> None:
-    summary = {"n_episodes": 20, "mean_FWD": fwd, "mean_HLT": length, "mean_CST": cst, "mean_ep_length": length,
+    summary = {"n_episodes": 20, "mean_reward": 5 * fwd + length + cst, "mean_FWD": fwd, "mean_HLT": length,
+               "mean_CST": cst, "mean_ep_length": length,
                "cutoffs": {"terminated": 20 - time_limit, "time_limit": time_limit}}  # fmt: skip
     (folder / name / "test_phase").mkdir(parents=True)
     (folder / name / "test_phase" / "summary.json").write_text(json.dumps(summary))

@@ -1,0 +1,61 @@
+"""The actor-critic study's headline (benchmarks/actor_critic_headline.py): its bars, and the recorded runs."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+spec = importlib.util.spec_from_file_location("actor_critic_headline", ROOT / "benchmarks" / "actor_critic_headline.py")
+actor_critic_headline = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(actor_critic_headline)
+
+
+def _run(folder: Path, name: str, length: float, fwd: float | None = None, cst: float | None = None) -> None:
+    summary = {"n_episodes": 20, "mean_ep_length": length, "cutoffs": {"terminated": 0, "time_limit": 20}}
+    if fwd is None:  # Ant's own reward: no components
+        summary["mean_reward"] = 2600.0
+    else:
+        summary.update(mean_reward=5 * fwd + length + cst, mean_FWD=fwd, mean_HLT=length, mean_CST=cst)
+    (folder / name / "test_phase").mkdir(parents=True)
+    (folder / name / "test_phase" / "summary.json").write_text(json.dumps(summary))
+    (folder / name / "run.json").write_text(json.dumps({"grid": str(folder.resolve() / "grid.yml")}))
+    (folder / name / "replay_buffer.pkl").write_bytes(b"large")
+
+
+def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
+    for seed in range(3):
+        _run(tmp_path, f"scalar_5FWD_HLT_CST__s{seed}", 1000, fwd=1000 + 100 * seed, cst=-1000)
+        _run(tmp_path, f"lex_5FWD-HLT-CST__s{seed}", 950, fwd=1150, cst=-700)
+        _run(tmp_path, f"lex_HLT-5FWD-CST__s{seed}", 990 - seed, fwd=500, cst=-300)
+    _run(tmp_path, "check_ENV__s0", 1000)
+    results = actor_critic_headline.study_headline.headline(
+        actor_critic_headline.study_headline.run_scores(tmp_path, actor_critic_headline.GROUPS), actor_critic_headline.GROUPS
+    )
+    # Ant's own reward has no FWD: no row in the table, the check in the bars
+    assert list(results["groups"]) == list(actor_critic_headline.GROUPS.values())[:3]
+    assert results["improvement"]["LexSAC `[5FWD,HLT,CST]`"]["CST"][0] == 1.0
+    met = {name: value[2] for name, value in actor_critic_headline.bars(results)["bars"].items()}
+    assert met == {
+        "SAC on Ant's reward: return >= 2500": True,
+        "FWD first: FWD >= SAC's": True,  # 1150 against 1100
+        "FWD first: CST at least 20% lower (>= 0.8 x SAC's)": True,  # -700 against -800
+        "FWD first: length >= 900": True,
+        "health first: length >= 980": True,  # 989
+        "health first: FWD >= half SAC's": False,  # 500 against 550
+    }
+    copied = actor_critic_headline.record_runs(tmp_path, tmp_path / "record")
+    assert len(copied) == 10 and not list((tmp_path / "record").rglob("*.pkl"))
+    check = json.loads((tmp_path / "record" / "check_ENV__s0" / "run.json").read_text())
+    assert check == {"grid": "runs/actor_critic/grid.yml"}  # the machine's folder not written
+
+
+@pytest.mark.skipif(not actor_critic_headline.RESULTS.is_file(), reason="the study has no recorded results yet")
+def test_the_recorded_results_are_the_recorded_runs() -> None:
+    """benchmarks/actor_critic_results.json and its CSV (the docs' table) follow from the run files kept beside them."""
+    recorded = json.loads(actor_critic_headline.RESULTS.read_text())
+    runs = actor_critic_headline.study_headline.run_scores(actor_critic_headline.RECORD, actor_critic_headline.GROUPS)
+    results = actor_critic_headline.study_headline.headline(runs, actor_critic_headline.GROUPS)
+    assert json.loads(json.dumps(results))["groups"] == recorded["groups"]
+    assert actor_critic_headline.CSV.read_text() == actor_critic_headline.study_headline.csv_table(results)
