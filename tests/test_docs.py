@@ -33,6 +33,7 @@ PAGES = [
     "guide/quickstart",
     "guide/study",
     "guide/main_job",
+    "guide/actor_critic",
     "guide/rewards",
     "guide/callbacks",
     "guide/rl_zoo",
