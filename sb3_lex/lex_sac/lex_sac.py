@@ -80,7 +80,8 @@ class LexSAC(SAC):
     Where the entropy enters the K targets: each objective's target carries the share ``c = 1 / sum_j beta_j`` of
     the entropy bonus (``beta``: the base weights). Under the base weights, ``sum_k beta_k Q_k`` is then exactly
     the soft value of the base-weighted reward ``sum_k beta_k r_k``, so that with every constraint slack LexSAC is
-    SAC on that reward, and K = 1 with ``beta = 1`` is SB3's SAC. As a multiplier raises a weight, the entropy that
+    SAC on that reward but for the twin critics' minimum (taken per objective here), and K = 1 with ``beta = 1``
+    is SB3's SAC. As a multiplier raises a weight, the entropy that
     the critics carry weighs ``sum_k w_k / sum_k beta_k`` times more in the actor's objective; the automatic
     entropy coefficient answers it as it answers any change of the values' scale.
 
