@@ -26,7 +26,7 @@ from sb3_lex import ALGOS, LexSAC
 from sb3_lex.common.checkpoints import ResumableCheckpointCallback, latest_checkpoint, resume
 from sb3_lex.common.envs import LEX_CHOICE_BOX_HYPERPARAMS, LEX_CHOICE_BOX_STEPS, LexChoiceBoxEnv, evaluate_lex_choice_box
 from sb3_lex.common.naming import make_run_record
-from sb3_lex.lex_sac.lex_sac import soft_targets
+from sb3_lex.lex_sac.lex_sac import soft_targets, twin_min, weighted_min
 from sb3_lex.lex_sac.policies import LexContinuousCritic
 from sb3_lex.zoo import HYPERPARAMS_DIR
 from sb3_lex.zoo.experiment import LexExperimentManager
@@ -106,21 +106,33 @@ def test_k1_is_sac_on_the_same_batch(optimizer_kwargs):
     th.testing.assert_close(lex.log_ent_coef, sac.log_ent_coef, rtol=1e-5, atol=1e-6)
 
 
-def test_the_entropy_share_makes_the_base_weighted_targets_sacs_soft_target():
+def test_with_slack_constraints_the_targets_are_sacs_soft_target_on_the_base_weighted_reward():
     """
-    With c = 1 / sum_j beta_j in every objective's target, sum_k beta_k y_k is SAC's soft target on the reward
-    sum_k beta_k r_k, for critics whose base-weighted values are SAC's (here Q_k = Q / sum_j beta_j).
+    With c = 1 / sum_j beta_j in every objective's target and the critics' minimum taken on the weighted sum,
+    sum_k beta_k y_k is SAC's soft target on the reward sum_k beta_k r_k for critics i with values
+    sum_k beta_k Q_ik, even where the critics disagree on every objective.
     """
     generator = th.Generator().manual_seed(0)
     beta = th.tensor([0.2, 1.0, 1.0])
-    rewards, q, log_prob = th.randn(8, 3, generator=generator), th.randn(2, 8, 1, generator=generator), th.randn(8)
+    rewards, q, log_prob = th.randn(8, 3, generator=generator), th.randn(2, 8, 3, generator=generator), th.randn(8)
     not_done_discounts, alpha = 0.99 * (th.rand(8, 1, generator=generator) > 0.2), th.tensor([0.3])
-    targets = soft_targets(rewards, not_done_discounts, q.expand(2, 8, 3) / beta.sum(), log_prob, alpha, 1 / beta.sum())
-    sac = (rewards * beta).sum(1, keepdim=True) + not_done_discounts * (q.min(0).values - alpha * log_prob.view(-1, 1))
+    targets = soft_targets(rewards, not_done_discounts, q, log_prob, alpha, 1 / beta.sum(), beta)
+    scalar_q = (q * beta).sum(2, keepdim=True)  # each critic's value of the base-weighted reward, (2, 8, 1)
+    sac = (rewards * beta).sum(1, keepdim=True) + not_done_discounts * (
+        scalar_q.min(0).values - alpha * log_prob.view(-1, 1)
+    )
     th.testing.assert_close((targets * beta).sum(1, keepdim=True), sac)
-    # the minimum over the critics is per objective
+
+
+def test_the_critics_minimum_is_taken_on_the_weighted_sum():
     two = th.tensor([[[1.0, 5.0]], [[2.0, 3.0]]])  # critic 0 lower on objective 1, critic 1 on objective 2
-    assert soft_targets(th.zeros(1, 2), 1.0, two, th.zeros(1), 0.0, 1.0).tolist() == [[1.0, 3.0]]
+    assert weighted_min(two, th.tensor([1.0, 1.0])).tolist() == [[2.0, 3.0]]  # critic 1: 5 < 6
+    assert weighted_min(two, th.tensor([1.0, 0.1])).tolist() == [[1.0, 5.0]]  # critic 0: 1.5 < 2.3
+    assert soft_targets(th.zeros(1, 2), 1.0, two, th.zeros(1), 0.0, 1.0, th.tensor([1.0, 1.0])).tolist() == [[2.0, 3.0]]
+    # the issue's first design, kept as an option: the minimum per objective, lower than either critic's values
+    assert twin_min(two, th.tensor([1.0, 1.0]), "per_objective").tolist() == [[1.0, 3.0]]
+    per_objective = soft_targets(th.zeros(1, 2), 1.0, two, th.zeros(1), 0.0, 1.0, th.tensor([1.0, 1.0]), "per_objective")
+    assert per_objective.tolist() == [[1.0, 3.0]]
 
 
 def test_the_batched_critics_are_separate_networks_with_k_outputs():
@@ -183,7 +195,7 @@ def test_a_violated_constraint_raises_its_objectives_weight(switch):
 
 def test_state_logs_save_load_and_predict(tmp_path):
     model = LexSAC("MlpPolicy", LexChoiceBoxEnv(), lagrangian_kwargs=dict(base_weights=[1.0, 0.5], warmup_steps=20),
-                   tensorboard_log=str(tmp_path / "tb"), seed=0, **SMALL)  # fmt: skip
+                   twin_minimum="per_objective", tensorboard_log=str(tmp_path / "tb"), seed=0, **SMALL)  # fmt: skip
     model.learn(150)
     state = model.lagrangian_state
     assert state.episodes == 27 and not np.isnan(state.best[0])  # the 3 episodes that end before step 20 do not count
@@ -193,7 +205,7 @@ def test_state_logs_save_load_and_predict(tmp_path):
     model.save_replay_buffer(tmp_path / "buffer.pkl")
     loaded = LexSAC.load(tmp_path / "model.zip", env=model.get_env())
     loaded.load_replay_buffer(tmp_path / "buffer.pkl")
-    assert loaded.lagrangian_state is not state and loaded.n_objectives == 2
+    assert loaded.lagrangian_state is not state and loaded.n_objectives == 2 and loaded.twin_minimum == "per_objective"
     assert loaded.lagrangian_kwargs == model.lagrangian_kwargs and loaded.lagrangian.settings.warmup_steps == 20
     for name in ("mean_return", "best", "integral", "multipliers", "variance", "scale"):
         np.testing.assert_array_equal(getattr(loaded.lagrangian_state, name), getattr(state, name))
@@ -245,6 +257,7 @@ def test_a_resumed_run_goes_on_as_the_run_never_stopped(tmp_path):
         (dict(ent_coef="auto_0"), r"ent_coef must be .* got 'auto_0'"),
         (dict(ent_coef=-0.1), r"ent_coef must be .* got -0.1"),
         (dict(target_entropy="high"), r"target_entropy must be 'auto' or a finite number, got 'high'"),
+        (dict(twin_minimum="min"), r"twin_minimum must be one of \('weighted_sum', 'per_objective'\), got 'min'"),
     ],
 )
 def test_bad_options(kwargs, match):

@@ -37,6 +37,32 @@ def _check_auto_or_number(name: str, value: Any, positive: bool) -> None:
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
 
 
+TWIN_MINIMUMS = ("weighted_sum", "per_objective")
+
+
+def weighted_min(q_values: th.Tensor, weights: th.Tensor) -> th.Tensor:
+    """
+    The twin critics' minimum taken on the weighted sum: per sample, the values of the critic whose
+    ``sum_k w_k Q_ik`` is lowest, so that ``sum_k w_k`` of the result is ``min_i sum_k w_k Q_ik``, SAC's minimum of
+    the scalarised critic (a minimum per objective would be more pessimistic than SAC's by the critics' disagreement
+    on every objective).
+
+    :param q_values: ``(n_critics, batch, K)``
+    :param weights: ``w``, ``(K,)``
+    :return: ``(batch, K)``
+    """
+    chosen = (q_values * weights).sum(dim=2).argmin(dim=0)  # (batch,)
+    return q_values.gather(0, chosen.view(1, -1, 1).expand(1, -1, q_values.shape[2])).squeeze(0)
+
+
+def twin_min(q_values: th.Tensor, weights: th.Tensor, twin_minimum: str = "weighted_sum") -> th.Tensor:
+    """
+    The twin critics' minimum, ``(n_critics, batch, K)`` to ``(batch, K)``: on the weighted sum
+    (:func:`weighted_min`, ``"weighted_sum"``) or per objective (``min_i Q_ik``, ``"per_objective"``).
+    """
+    return weighted_min(q_values, weights) if twin_minimum == "weighted_sum" else q_values.min(dim=0).values
+
+
 def soft_targets(
     rewards: th.Tensor,
     not_done_discounts: th.Tensor | float,
@@ -44,10 +70,13 @@ def soft_targets(
     next_log_prob: th.Tensor,
     ent_coef: th.Tensor | float,
     entropy_share: float,
+    weights: th.Tensor,
+    twin_minimum: str = "weighted_sum",
 ) -> th.Tensor:
     """
     LexSAC's per-objective soft Bellman targets,
-    ``y_k = r_k + gamma (1 - done) (min_i Q'_ik(s', a') - c * alpha * log pi(a'|s'))``.
+    ``y_k = r_k + gamma (1 - done) (Q'_{i*}k(s', a') - c * alpha * log pi(a'|s'))``, ``i*`` the target critic
+    whose weighted sum ``sum_k w_k Q'_ik(s', a')`` is lowest (:func:`weighted_min`).
 
     :param rewards: the reward vectors, ``(batch, K)``
     :param not_done_discounts: ``gamma (1 - done)`` (``gamma^n`` for n-step returns), ``(batch, 1)``
@@ -56,9 +85,11 @@ def soft_targets(
     :param next_log_prob: ``log pi(a'|s')``, ``(batch,)`` or ``(batch, 1)``
     :param ent_coef: the entropy coefficient alpha
     :param entropy_share: ``c``, the share of the entropy bonus in each objective's target (LexSAC: ``1 / sum_j beta_j``)
+    :param weights: ``w``, the weights the actor acts on, ``(K,)``
+    :param twin_minimum: where the twin critics' minimum is taken (:func:`twin_min`)
     :return: the targets, ``(batch, K)``
     """
-    soft_values = next_q_values.min(dim=0).values - entropy_share * ent_coef * next_log_prob.reshape(-1, 1)
+    soft_values = twin_min(next_q_values, weights, twin_minimum) - entropy_share * ent_coef * next_log_prob.reshape(-1, 1)
     return rewards + not_done_discounts * soft_values
 
 
@@ -68,10 +99,10 @@ class LexSAC(SAC):
     rule of :mod:`sb3_lex.common.lagrangian` (as LexDQN's ``selection="lagrangian"``).
 
     Each of the twin critics has K outputs (:class:`~sb3_lex.lex_sac.policies.LexContinuousCritic`, both critics in
-    one batched pass), and each objective has its own soft Bellman target from the target critics, the minimum over
-    the critics taken per objective:
-    ``y_k = r_k + gamma * (1 - done) * (min_i Q'_ik(s', a') - c * alpha * log pi(a'|s'))``, ``a' ~ pi(s')``.
-    The actor minimises ``alpha * log pi(a|s) - sum_k w_k min_i Q_ik(s, a)``, ``a ~ pi(s)``, with the rule's weights
+    one batched pass), and each objective has its own soft Bellman target from the target critic whose weighted sum
+    is lowest (:func:`weighted_min`, SAC's minimum of the scalarised critic):
+    ``y_k = r_k + gamma * (1 - done) * (Q'_i*k(s', a') - c * alpha * log pi(a'|s'))``, ``a' ~ pi(s')``.
+    The actor minimises ``alpha * log pi(a|s) - min_i sum_k w_k Q_ik(s, a)``, ``a ~ pi(s)``, with the rule's weights
     ``w`` (Lagrange multipliers on the constraints ``J_k >= Jhat_k - tol_k`` for every objective but the last, in
     Skalse et al.'s first-order weights ``w_k = beta_k + mu_k * sum_{j>k} beta_j``). The multipliers move at the end
     of each training episode, from its return vector; the entropy coefficient is tuned as in SB3's SAC.
@@ -79,11 +110,11 @@ class LexSAC(SAC):
 
     Where the entropy enters the K targets: each objective's target carries the share ``c = 1 / sum_j beta_j`` of
     the entropy bonus (``beta``: the base weights). Under the base weights, ``sum_k beta_k Q_k`` is then exactly
-    the soft value of the base-weighted reward ``sum_k beta_k r_k``, so that with every constraint slack LexSAC is
-    SAC on that reward but for the twin critics' minimum (taken per objective here), and K = 1 with ``beta = 1``
-    is SB3's SAC. As a multiplier raises a weight, the entropy that
-    the critics carry weighs ``sum_k w_k / sum_k beta_k`` times more in the actor's objective; the automatic
-    entropy coefficient answers it as it answers any change of the values' scale.
+    the soft value of the base-weighted reward ``sum_k beta_k r_k``, so that with every constraint slack the weighted
+    sum of LexSAC's targets and its actor's loss are SAC's on that reward (the critics learn its K parts), and
+    K = 1 with ``beta = 1`` is SB3's SAC. As a multiplier raises a weight, the entropy that the critics carry weighs
+    ``sum_k w_k / sum_k beta_k`` times more in the actor's objective; the automatic entropy coefficient answers it as
+    it answers any change of the values' scale.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy)
     :param env: The environment to learn from; it must put the K-vector reward in ``info["vector_reward"]``
@@ -92,6 +123,10 @@ class LexSAC(SAC):
         (:class:`~sb3_lex.common.lagrangian.LagrangianSettings`: ``base_weights`` (1 by default), ``tolerance``,
         ``absolute_tolerance``, ``noise_tolerance``, ``pid``, ``relax``, ``smoothing``, ``forgetting``,
         ``warmup_steps``); None: its defaults
+    :param twin_minimum: where the twin critics' minimum is taken, in the targets and the actor's loss:
+        ``"weighted_sum"`` (the critic whose ``sum_k w_k Q_ik`` is lowest, as SAC takes it on its one value) or
+        ``"per_objective"`` (``min_i Q_ik``, ``sum_k w_k min_i Q_ik`` in the actor: more pessimistic by the critics'
+        disagreement on every objective; on Ant its episodes shrink where SAC's grow, ``benchmarks/RESULTS.md``)
     :param kwargs: every other argument of SB3's ``SAC`` (``learning_rate``, ``buffer_size``, ``ent_coef``, ...)
     """
 
@@ -107,17 +142,21 @@ class LexSAC(SAC):
         env: GymEnv | str,
         n_objectives: int | None = None,
         lagrangian_kwargs: dict[str, Any] | None = None,
+        twin_minimum: str = "weighted_sum",
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
         if n_objectives is not None:
             check_int("n_objectives", n_objectives, minimum=1)
         settings = LagrangianSettings.from_kwargs(lagrangian_kwargs)
+        if twin_minimum not in TWIN_MINIMUMS:
+            raise ValueError(f"twin_minimum must be one of {TWIN_MINIMUMS}, got {twin_minimum!r}")
         _check_auto_or_number("ent_coef", kwargs.get("ent_coef", "auto"), positive=True)
         _check_auto_or_number("target_entropy", kwargs.get("target_entropy", "auto"), positive=False)
         super().__init__(policy, env, _init_setup_model=False, **kwargs)
         self.n_objectives = n_objectives
         self.lagrangian_kwargs = settings.as_kwargs()
+        self.twin_minimum = twin_minimum
         # The multipliers and return estimates: made by _setup_model, kept by load (saved data)
         self.lagrangian_state: LagrangianState | None = None
         self.lagrangian: LagrangianRule | None = None
@@ -146,7 +185,7 @@ class LexSAC(SAC):
         self._apply_objective_weights()
 
     def objective_weights(self) -> np.ndarray:
-        """:return: the weights ``w`` that the actor maximises ``sum_k w_k min_i Q_ik`` with now, ``(K,)``"""
+        """:return: the weights ``w`` that the actor maximises ``min_i sum_k w_k Q_ik`` with now, ``(K,)``"""
         assert self.lagrangian is not None
         return self.lagrangian.weights()
 
@@ -245,7 +284,14 @@ class LexSAC(SAC):
                 next_q_values = self.critic_target(replay_data.next_observations, next_actions)
                 not_done_discounts = (1 - replay_data.dones) * discounts
                 target_q_values = soft_targets(
-                    replay_data.rewards, not_done_discounts, next_q_values, next_log_prob, ent_coef, entropy_share
+                    replay_data.rewards,
+                    not_done_discounts,
+                    next_q_values,
+                    next_log_prob,
+                    ent_coef,
+                    entropy_share,
+                    weights,
+                    self.twin_minimum,
                 )
 
             # The critics' loss, per objective 0.5 sum_i mean (Q_ik(s, a) - y_k)^2 (K = 1: SB3's critic loss)
@@ -256,10 +302,11 @@ class LexSAC(SAC):
             self.critic.optimizer.step()
             objective_losses.append(critic_losses.detach())
 
-            # The actor's loss alpha log pi(a|s) - sum_k w_k min_i Q_ik(s, a), through the updated critics (frozen: no
-            # gradient for their own weights, which the actor's step does not use)
-            min_q_pi = self.critic(replay_data.observations, actions_pi, frozen=True).min(dim=0).values  # (batch, K)
-            actor_loss = (ent_coef * log_prob - (min_q_pi * weights).sum(dim=1, keepdim=True)).mean()
+            # The actor's loss alpha log pi(a|s) - min_i sum_k w_k Q_ik(s, a) (twin_minimum="weighted_sum"), through the
+            # updated critics (frozen: no gradient for their own weights, which the actor's step does not use)
+            q_pi = self.critic(replay_data.observations, actions_pi, frozen=True)  # (n_critics, batch, K)
+            min_q_pi = (twin_min(q_pi, weights, self.twin_minimum) * weights).sum(dim=1, keepdim=True)  # (batch, 1)
+            actor_loss = (ent_coef * log_prob - min_q_pi).mean()
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
