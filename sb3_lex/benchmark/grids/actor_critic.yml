@@ -36,6 +36,9 @@ base:
     # no constraint fed by the first 30k steps (10k of them random)
     lagrangian_kwargs: {base_weights: [0.2, 1, 1], tolerance: 0.05, noise_tolerance: 2.0, forgetting: 0.01, relax: 0.1,
                         warmup_steps: 30000}
+    # the twin critics' minimum on the weighted sum, as SAC's (the per-objective minimum's seed-0 runs, which did not
+    # walk, are recorded in benchmarks/RESULTS.md, fifteenth session)
+    twin_minimum: weighted_sum
 
 groups:
   # SAC on 5 FWD + HLT + CST, the scalar baseline of the study's question

@@ -24,6 +24,7 @@ Ant-v4: &ant
     forgetting: 0.01
     relax: 0.1
     warmup_steps: 30000
+  twin_minimum: weighted_sum
 
 Ant-v5:
   <<: *ant
