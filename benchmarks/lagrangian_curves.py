@@ -1,9 +1,12 @@
 """
-LexDQN ``selection="lagrangian"`` over training, from ``benchmarks/ant_learning.py``'s JSON files: per objective
-but the last, the smoothed training-episode return ``J_k`` against its bound ``Jhat_k - tol_k``; and the weights
-``w_k`` that the agent acts on. One row per order (``--objectives``), one colour per seed.
+The return-level rule over training (LexDQN ``selection="lagrangian"``, LexSAC): per objective but the last, the
+smoothed training-episode return ``J_k`` against its bound ``Jhat_k - tol_k``; and the weights ``w_k`` that the
+agent acts on. One row per order, one colour per seed. From ``benchmarks/ant_learning.py``'s JSON files (``--tag``),
+or from the TensorBoard logs of a benchmark's run folders (``--runs``: ``rollout/return_obj<k>``,
+``rollout/bound_obj<k>``, ``rollout/weight_obj<k>``).
 
     python benchmarks/lagrangian_curves.py benchmarks/out/study21c --tag LAG5-f LAG5-h -o benchmarks/lagrangian_curves.png
+    python benchmarks/lagrangian_curves.py runs/actor_critic --runs -o docs/_static/actor_critic_multipliers.png
 """
 
 import argparse
@@ -31,14 +34,49 @@ def load(folder: Path, tags: list[str]) -> dict[str, list[dict]]:
     return runs
 
 
+def _at_steps(curve, steps: np.ndarray) -> np.ndarray:
+    """A curve's values at these steps, NaN where it has none (a bound before the warm-up; no curve at all)."""
+    values = dict(zip(curve.steps.tolist(), curve.values.tolist(), strict=True)) if curve is not None else {}
+    return np.array([values.get(step, np.nan) for step in steps.tolist()])
+
+
+def load_runs_folder(folder: Path) -> dict[str, list[dict]]:
+    """The runs of a benchmark folder that logged the rule, by objective order, as :func:`load` gives them."""
+    from sb3_lex.analysis.load import load_runs
+
+    runs: dict[str, list[dict]] = {}
+    for run in load_runs([folder], jobs=1, progress=False).runs:
+        n_objectives = sum(tag.startswith("rollout/weight_obj") for tag in run.scalars)
+        if not n_objectives or run.tags.objectives is None:
+            continue
+        weights = [run.scalars[f"rollout/weight_obj{k + 1}"] for k in range(n_objectives)]
+        steps = weights[0].steps
+
+        returns = [_at_steps(run.scalars.get(f"rollout/return_obj{k + 1}"), steps) for k in range(n_objectives)]
+        bounds = [_at_steps(run.scalars.get(f"rollout/bound_obj{k + 1}"), steps) for k in range(n_objectives)]
+        trace = [
+            {"timesteps": int(step), "returns": [r[i] for r in returns], "bounds": [b[i] for b in bounds],
+             "weights": [w.values[i] for w in weights]}
+            for i, step in enumerate(steps.tolist())
+        ]  # fmt: skip
+        record = {"tag": run.tags.algo, "objectives": run.tags.objectives, "seed": run.tags.seed or 0, "lagrangian": trace}
+        runs.setdefault(run.tags.objectives, []).append(record)
+    if not runs:
+        raise SystemExit(f"no run in {folder} logged rollout/weight_obj<k>")
+    return runs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("folder", type=Path)
-    parser.add_argument("--tag", nargs="+", required=True, help="configurations (ant_learning.py --tag)")
+    parser.add_argument("--tag", nargs="+", help="configurations (ant_learning.py --tag)")
+    parser.add_argument("--runs", action="store_true", help="folder is a benchmark's: read its runs' TensorBoard logs")
     parser.add_argument("-o", "--output", type=Path, default=Path("benchmarks/lagrangian_curves.png"))
     args = parser.parse_args()
 
-    runs = load(args.folder, args.tag)
+    if args.runs == bool(args.tag):
+        parser.error("give --tag (ant_learning.py's JSON files) or --runs (a benchmark folder), not both")
+    runs = load_runs_folder(args.folder) if args.runs else load(args.folder, args.tag)
     n_constraints = max(len(run["lagrangian"][0]["weights"]) - 1 for records in runs.values() for run in records)
     figure, axes = plt.subplots(
         len(runs), n_constraints + 1, figsize=(5 * (n_constraints + 1), 3.2 * len(runs)), squeeze=False
