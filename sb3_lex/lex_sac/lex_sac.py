@@ -76,7 +76,8 @@ def soft_targets(
     """
     LexSAC's per-objective soft Bellman targets,
     ``y_k = r_k + gamma (1 - done) (Q'_{i*}k(s', a') - c * alpha * log pi(a'|s'))``, ``i*`` the target critic
-    whose weighted sum ``sum_k w_k Q'_ik(s', a')`` is lowest (:func:`weighted_min`).
+    whose weighted sum ``sum_k w_k Q'_ik(s', a')`` is lowest (:func:`weighted_min`; with
+    ``twin_minimum="per_objective"``, ``min_i Q'_ik`` in place of ``Q'_{i*}k``).
 
     :param rewards: the reward vectors, ``(batch, K)``
     :param not_done_discounts: ``gamma (1 - done)`` (``gamma^n`` for n-step returns), ``(batch, 1)``
