@@ -75,7 +75,7 @@ def main() -> None:
     args = parser.parse_args()
 
     if args.runs == bool(args.tag):
-        parser.error("give --tag (ant_learning.py's JSON files) or --runs (a benchmark folder), not both")
+        parser.error("give exactly one of --tag (ant_learning.py's JSON files) and --runs (a benchmark folder)")
     runs = load_runs_folder(args.folder) if args.runs else load(args.folder, args.tag)
     n_constraints = max(len(run["lagrangian"][0]["weights"]) - 1 for records in runs.values() for run in records)
     figure, axes = plt.subplots(

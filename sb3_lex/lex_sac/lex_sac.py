@@ -306,7 +306,11 @@ class LexSAC(SAC):
             # The actor's loss alpha log pi(a|s) - min_i sum_k w_k Q_ik(s, a) (twin_minimum="weighted_sum"), through the
             # updated critics (frozen: no gradient for their own weights, which the actor's step does not use)
             q_pi = self.critic(replay_data.observations, actions_pi, frozen=True)  # (n_critics, batch, K)
-            min_q_pi = (twin_min(q_pi, weights, self.twin_minimum) * weights).sum(dim=1, keepdim=True)  # (batch, 1)
+            weighted_q_pi = q_pi * weights  # w_k Q_ik; per objective, sum_k w_k min_i Q_ik = sum_k min_i w_k Q_ik (w >= 0)
+            if self.twin_minimum == "weighted_sum":
+                min_q_pi = weighted_q_pi.sum(dim=2).min(dim=0).values.view(-1, 1)  # (batch, 1)
+            else:
+                min_q_pi = weighted_q_pi.min(dim=0).values.sum(dim=1, keepdim=True)
             actor_loss = (ent_coef * log_prob - min_q_pi).mean()
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
