@@ -370,6 +370,31 @@ def test_a_folder_made_with_another_grid_is_refused_before_anything_is_written(
         check_identities(expand(extended, [0]), output, expand_grid)
 
 
+def test_the_grids_copy_is_replaced_whole(tmp_path: Path, tiny_grid: Path, monkeypatch) -> None:
+    """A benchmark started beside another on the same folder reads the grid's old copy or its new one, never half."""
+    import shutil
+
+    from sb3_lex.benchmark import runner
+
+    output = tmp_path / "runs"
+    output.mkdir()
+    (output / "grid.yml").write_text(TINY_GRID)
+    copyfile, seen = shutil.copyfile, []
+
+    def copy_and_read(source: Path, destination: Path) -> None:
+        copyfile(source, destination)
+        seen.append((output / "grid.yml").read_text())  # what a benchmark beside this one reads meanwhile
+
+    monkeypatch.setattr(runner.shutil, "copyfile", copy_and_read)
+    edited = tmp_path / "edited.yml"
+    edited.write_text(TINY_GRID + "# edited\n")
+    runs = runner._copy_grid(expand(edited, [0]), output)
+    assert seen == [TINY_GRID]
+    assert (output / "grid.yml").read_text() == TINY_GRID + "# edited\n"
+    assert {run.point.grid for run in runs} == {(output / "grid.yml").resolve()}
+    assert [path.name for path in output.iterdir()] == ["grid.yml"]  # no temporary file left
+
+
 # A local Ray starts a dozen processes: on a loaded 2-core machine (a training beside the suite's two workers) its
 # start alone took minutes, and the whole test passed 600 s
 @pytest.mark.timeout(1500)

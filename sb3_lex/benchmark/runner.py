@@ -209,7 +209,10 @@ def _copy_grid(runs: list[BenchmarkRun], output: Path) -> list[BenchmarkRun]:
     copy = (output / GRID_COPY).resolve()
     (source,) = grids
     if source.resolve() != copy:
-        shutil.copyfile(source, copy)
+        # a copy, then a rename: a benchmark started beside this one on the same folder never reads half a grid
+        partial = copy.with_name(f".{copy.name}.{os.getpid()}.tmp")
+        shutil.copyfile(source, partial)
+        os.replace(partial, copy)
     return [replace(run, point=replace(run.point, grid=copy)) for run in runs]
 
 
