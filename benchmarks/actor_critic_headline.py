@@ -31,12 +31,13 @@ CSV = HERE / "actor_critic_headline.csv"
 RECORD = HERE / "actor_critic"
 #: how the recorded files name the study's folder
 RECORDED_AS = "runs/actor_critic"
-#: run folder prefix -> group; the first is the scalar one, the last (Ant's own reward) is only the setup's check
+#: run folder prefix -> group; the first is the scalar one, the last two (Ant's own reward) only check the setup
 GROUPS = {
     "scalar_5FWD_HLT_CST": "SAC `5FWD+HLT+CST`",
     "lex_5FWD-HLT-CST": "LexSAC `[5FWD,HLT,CST]`",
     "lex_HLT-5FWD-CST": "LexSAC `[HLT,5FWD,CST]`",
     "check_ENV": "SAC, Ant's reward",
+    "check_tianshou_ENV": "SAC, Ant's reward, Tianshou's settings",
 }
 #: the files of a run folder worth keeping (kilobytes; the models and replay buffers stay in the run folder)
 SMALL_FILES = ("run.json", "best_model.json", "evaluations.npz", "test_phase/summary.json", "test_phase/episodes.csv")
@@ -54,10 +55,12 @@ def bars(results: dict[str, Any]) -> dict[str, Any]:
         if members:
             keys = [key for key in (*study_headline.OBJECTIVES, "return") if key in members[0]]
             means[group] = {key: float(np.mean([run[key] for run in members])) for key in keys}
-    scalar, fwd_first, health_first, check = (means.get(group) for group in GROUPS.values())
+    scalar, fwd_first, health_first, check, check_tianshou = (means.get(group) for group in GROUPS.values())
     checks = {}
     if check:
         checks["SAC on Ant's reward: return >= 2500"] = (check["return"], 2500.0)
+    if check_tianshou:  # not one of the bars: whether a missed check is RL Zoo's recipe
+        checks["SAC on Ant's reward, Tianshou's settings: return >= 2500"] = (check_tianshou["return"], 2500.0)
     if fwd_first and scalar:
         checks["FWD first: FWD >= SAC's"] = (fwd_first["FWD"], scalar["FWD"])
         checks["FWD first: CST at least 20% lower (>= 0.8 x SAC's)"] = (fwd_first["CST"], 0.8 * scalar["CST"])

@@ -12,10 +12,12 @@ actor_critic_headline = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(actor_critic_headline)
 
 
-def _run(folder: Path, name: str, length: float, fwd: float | None = None, cst: float | None = None) -> None:
+def _run(
+    folder: Path, name: str, length: float, fwd: float | None = None, cst: float | None = None, reward: float = 2600.0
+) -> None:
     summary = {"n_episodes": 20, "mean_ep_length": length, "cutoffs": {"terminated": 0, "time_limit": 20}}
     if fwd is None:  # Ant's own reward: no components
-        summary["mean_reward"] = 2600.0
+        summary["mean_reward"] = reward
     else:
         summary.update(mean_reward=5 * fwd + length + cst, mean_FWD=fwd, mean_HLT=length, mean_CST=cst)
     (folder / name / "test_phase").mkdir(parents=True)
@@ -30,6 +32,7 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
         _run(tmp_path, f"lex_5FWD-HLT-CST__s{seed}", 950, fwd=1150, cst=-700)
         _run(tmp_path, f"lex_HLT-5FWD-CST__s{seed}", 990 - seed, fwd=500, cst=-300)
     _run(tmp_path, "check_ENV__s0", 1000)
+    _run(tmp_path, "check_tianshou_ENV__s0", 1000, reward=2400)
     results = actor_critic_headline.study_headline.headline(
         actor_critic_headline.study_headline.run_scores(tmp_path, actor_critic_headline.GROUPS), actor_critic_headline.GROUPS
     )
@@ -39,6 +42,7 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
     met = {name: value[2] for name, value in actor_critic_headline.bars(results)["bars"].items()}
     assert met == {
         "SAC on Ant's reward: return >= 2500": True,
+        "SAC on Ant's reward, Tianshou's settings: return >= 2500": False,  # 2400
         "FWD first: FWD >= SAC's": True,  # 1150 against 1100
         "FWD first: CST at least 20% lower (>= 0.8 x SAC's)": True,  # -700 against -800
         "FWD first: length >= 900": True,
@@ -46,7 +50,7 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
         "health first: FWD >= half SAC's": False,  # 500 against 550
     }
     copied = actor_critic_headline.record_runs(tmp_path, tmp_path / "record")
-    assert len(copied) == 10 and not list((tmp_path / "record").rglob("*.pkl"))
+    assert len(copied) == 11 and not list((tmp_path / "record").rglob("*.pkl"))
     check = json.loads((tmp_path / "record" / "check_ENV__s0" / "run.json").read_text())
     assert check == {"grid": "runs/actor_critic/grid.yml"}  # the machine's folder not written
 

@@ -452,7 +452,10 @@ def test_the_actor_critic_grid_is_sac_against_lex_sac_on_rl_zoos_entry() -> None
     points = {run.point.name: run.point for run in runs}
     assert sorted(points) == ["lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]", "scalar [5FWD] [HLT] [CST]"]
     check = expand(grid, [0], budget="main", points="^check")
-    assert [(run.point.algo, run.point.hyperparams.get("env_wrapper")) for run in check] == [("sac", None)]
+    assert [(run.point.algo, run.point.hyperparams.get("env_wrapper")) for run in check] == [("sac", None)] * 2
+    rl_zoo, tianshou = (run.point.hyperparams for run in check)
+    assert {key: value for key, value in tianshou.items() if key not in ("learning_rate", "ent_coef")} == rl_zoo
+    assert (tianshou["learning_rate"], tianshou["ent_coef"]) == (1e-3, 0.2) and "ent_coef" not in rl_zoo
     names = ("scalar [5FWD] [HLT] [CST]", "lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]")
     scalar, fwd_first, health_first = (points[name].hyperparams for name in names)
     assert points["scalar [5FWD] [HLT] [CST]"].algo == "sac" and points["lex [5FWD,HLT,CST]"].algo == "lex_sac"

@@ -1,12 +1,13 @@
 # The benchmark's answer on the learner an Ant user picks: SB3's SAC on the weighted sum 5FWD+HLT+CST against
 # LexSAC on [5FWD,HLT,CST] and on [HLT,5FWD,CST], Ant-v4, 300k steps, a test phase of 20 greedy episodes per run;
-# and SAC on Ant's own reward, one seed, which checks the setup against the published 3532-3561 at 300k steps.
+# and SAC on Ant's own reward, one seed, which checks the setup against the published 3532-3561 at 300k steps (with
+# RL Zoo's entry, and with the settings of Tianshou's baseline).
 #
 #   sb3-lex benchmark actor_critic --points '^(scalar|lex)' --seeds 0-2 --workers 2 -o runs/actor_critic   # 9 runs
-#   sb3-lex benchmark actor_critic --points '^check' --seeds 0 -o runs/actor_critic                        # 1 run
+#   sb3-lex benchmark actor_critic --points '^check' --seeds 0 --workers 2 -o runs/actor_critic             # 2 runs
 #
 # About 2 CPU hours per run at SB3 SAC's speed (benchmarks/throughput.py); the runs resume after a stop.
-# Every group starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's defaults, 10k random
+# Every group but check_tianshou starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's defaults, 10k random
 # steps first); LexSAC's return-level rule is that of LexDQN's Ant entry (zoo_hyperparams/lex_dqn.yml).
 # The configurations are written out here rather than read from zoo_hyperparams/, so that a later change of a zoo
 # recipe does not change the study's runs (the runner refuses to resume a run whose settings changed).
@@ -62,6 +63,15 @@ groups:
   # SAC on Ant-v4's own reward, one seed: the setup's check (at least 2500 at 300k steps)
   check:
     algo: sac
+    axes:
+      reward:
+        "[ENV]": {}
+  # The same with Tianshou's MuJoCo settings for SAC (its examples/mujoco/mujoco_sac.py, the source of the published
+  # 3561): learning rates of 1e-3 where RL Zoo's entry has SB3's 3e-4, and a fixed entropy coefficient of 0.2 where
+  # it tunes it from 1. It tells whether a missed check is the recipe's
+  check_tianshou:
+    algo: sac
+    hyperparams: {learning_rate: !!float 1e-3, ent_coef: 0.2}
     axes:
       reward:
         "[ENV]": {}
