@@ -7,8 +7,8 @@
 #   sb3-lex benchmark actor_critic --points '^check' --seeds 0 --workers 2 -o runs/actor_critic             # 2 runs
 #
 # About 2 CPU hours per run at SB3 SAC's speed (benchmarks/throughput.py); the runs resume after a stop.
-# Every group but check_tianshou starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's defaults, 10k random
-# steps first); LexSAC's return-level rule is that of LexDQN's Ant entry (zoo_hyperparams/lex_dqn.yml).
+# Every group but check_tianshou starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's
+# defaults, 10k random steps first); LexSAC's return-level rule is that of LexDQN's Ant entry (zoo_hyperparams/lex_dqn.yml).
 # The configurations are written out here rather than read from zoo_hyperparams/, so that a later change of a zoo
 # recipe does not change the study's runs (the runner refuses to resume a run whose settings changed).
 #
