@@ -7,9 +7,12 @@ bars are the LexSAC issue's, on plain means.
 
     python benchmarks/actor_critic_headline.py runs/actor_critic           # the table and the bars
     python benchmarks/actor_critic_headline.py runs/actor_critic --write   # and records them:
-        # benchmarks/actor_critic_results.json, benchmarks/actor_critic_headline.csv (the docs' table) and every
-        # finished run's small files (run record, best-model record, evaluations, test phase) in
-        # benchmarks/actor_critic/, their paths written as runs/actor_critic/...
+        # every finished run's small files (run record, best-model record, evaluations, test phase) in
+        # benchmarks/actor_critic/, their paths written as runs/actor_critic/..., then
+        # benchmarks/actor_critic_results.json and benchmarks/actor_critic_headline.csv (the docs' table)
+
+The runs are those recorded in benchmarks/actor_critic/ and the folder's finished ones (the folder's where both have a
+run), so that a study whose runs finish on different machines adds up.
 """
 
 import argparse
@@ -98,14 +101,25 @@ def record_runs(study: Path, record: Path = RECORD) -> list[str]:
     return copied
 
 
+def study_runs(study: Path, record: Path = RECORD) -> dict[str, dict[str, Any]]:
+    """
+    :return: :func:`study_headline.run_scores` of the runs recorded in ``record`` and the finished runs of ``study``,
+        the latter's where both have a run
+    """
+    return {**study_headline.run_scores(record, GROUPS), **study_headline.run_scores(study, GROUPS)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("study", type=Path, help="the study's output folder (sb3-lex benchmark actor_critic ... -o FOLDER)")
     parser.add_argument("--write", action="store_true", help="record the results, the docs' table and the run files")
     args = parser.parse_args()
-    runs = study_headline.run_scores(args.study, GROUPS)
+    if not args.study.is_dir():
+        raise SystemExit(f"{args.study}: no such folder")
+    copied = record_runs(args.study) if args.write and args.study.resolve() != RECORD.resolve() else []
+    runs = study_runs(args.study)
     if not runs:
-        raise SystemExit(f"{args.study}: no run with a test phase yet")
+        raise SystemExit(f"{args.study}: no run with a test phase yet, and none recorded in {RECORD}")
     results = study_headline.headline(runs, GROUPS)
     print(study_headline.markdown_table(results))
     results.update(bars(results))
@@ -114,8 +128,7 @@ def main() -> None:
     if args.write:
         RESULTS.write_text(json.dumps(results, indent=1) + "\n")
         CSV.write_text(study_headline.csv_table(results))
-        copied = record_runs(args.study)
-        print(f"wrote {RESULTS}, {CSV} and {len(copied)} runs' files in {RECORD}")
+        print(f"wrote {len(copied)} runs' files in {RECORD}, then {RESULTS} and {CSV} from its {len(runs)} runs")
 
 
 if __name__ == "__main__":

@@ -63,3 +63,18 @@ def test_the_recorded_results_are_the_recorded_runs() -> None:
     results = actor_critic_headline.study_headline.headline(runs, actor_critic_headline.GROUPS)
     assert json.loads(json.dumps(results))["groups"] == recorded["groups"]
     assert actor_critic_headline.CSV.read_text() == actor_critic_headline.study_headline.csv_table(results)
+
+
+def test_the_headline_adds_the_recorded_runs_to_the_folders(tmp_path: Path) -> None:
+    """Runs finished on earlier machines (recorded) count beside the folder's; the folder's own run wins."""
+    record, study = tmp_path / "record", tmp_path / "study"
+    _run(record, "scalar_5FWD_HLT_CST__s0", 600, fwd=1000, cst=-1000)
+    _run(record, "lex_5FWD-HLT-CST__s0", 600, fwd=1000, cst=-1000)
+    _run(study, "lex_5FWD-HLT-CST__s0", 700, fwd=1100, cst=-900)
+    _run(study, "lex_HLT-5FWD-CST__s0", 800, fwd=900, cst=-800)
+    runs = actor_critic_headline.study_runs(study, record)
+    assert {name: run["length"] for name, run in runs.items()} == {
+        "scalar_5FWD_HLT_CST__s0": 600,
+        "lex_5FWD-HLT-CST__s0": 700,
+        "lex_HLT-5FWD-CST__s0": 800,
+    }
