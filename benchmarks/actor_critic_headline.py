@@ -34,11 +34,14 @@ CSV = HERE / "actor_critic_headline.csv"
 RECORD = HERE / "actor_critic"
 #: how the recorded files name the study's folder
 RECORDED_AS = "runs/actor_critic"
-#: run folder prefix -> group; the first is the scalar one, the last two (Ant's own reward) only check the setup
+#: run folder prefix -> group; the first is the scalar one, then LexSAC's two orders on the tracked best and on health's
+#: known optimum, and the last two (Ant's own reward) only check the setup
 GROUPS = {
     "scalar_5FWD_HLT_CST": "SAC `5FWD+HLT+CST`",
     "lex_5FWD-HLT-CST": "LexSAC `[5FWD,HLT,CST]`",
     "lex_HLT-5FWD-CST": "LexSAC `[HLT,5FWD,CST]`",
+    "lex_health_optimum_5FWD-HLT-CST": "LexSAC `[5FWD,HLT,CST]`, health's optimum",
+    "lex_health_optimum_HLT-5FWD-CST": "LexSAC `[HLT,5FWD,CST]`, health's optimum",
     "check_ENV": "SAC, Ant's reward",
     "check_tianshou_ENV": "SAC, Ant's reward, Tianshou's settings",
 }
@@ -50,7 +53,8 @@ def bars(results: dict[str, Any]) -> dict[str, Any]:
     """
     :return: the issue's bars on plain means over runs: SAC on Ant's reward >= 2500; FWD first: FWD >= SAC's on
         5FWD+HLT+CST, length >= 900, a control cost at least 20% lower; health first: length >= 980, FWD >= half
-        SAC's; each with the means it compares and whether it is met
+        SAC's (for LexSAC on the tracked best and on health's known optimum); each with the means it compares and
+        whether it is met
     """
     means: dict[str, dict[str, float]] = {}
     for group in GROUPS.values():
@@ -58,21 +62,24 @@ def bars(results: dict[str, Any]) -> dict[str, Any]:
         if members:
             keys = [key for key in (*study_headline.OBJECTIVES, "return") if key in members[0]]
             means[group] = {key: float(np.mean([run[key] for run in members])) for key in keys}
-    scalar, fwd_first, health_first, check, check_tianshou = (means.get(group) for group in GROUPS.values())
+    prefixes = ("scalar_5FWD_HLT_CST", "check_ENV", "check_tianshou_ENV")
+    scalar, check, check_tianshou = (means.get(GROUPS[prefix]) for prefix in prefixes)
     checks = {}
     if check:
         checks["SAC on Ant's reward: return >= 2500"] = (check["return"], 2500.0)
     if check_tianshou:  # not one of the issue's bars: whether a missed check is RL Zoo's recipe
         checks["SAC on Ant's reward, Tianshou's settings: return >= 2500"] = (check_tianshou["return"], 2500.0)
-    if fwd_first and scalar:
-        checks["FWD first: FWD >= SAC's"] = (fwd_first["FWD"], scalar["FWD"])
-        checks["FWD first: CST at least 20% lower (>= 0.8 x SAC's)"] = (fwd_first["CST"], 0.8 * scalar["CST"])
-    if fwd_first:
-        checks["FWD first: length >= 900"] = (fwd_first["length"], 900.0)
-    if health_first:
-        checks["health first: length >= 980"] = (health_first["length"], 980.0)
-    if health_first and scalar:
-        checks["health first: FWD >= half SAC's"] = (health_first["FWD"], 0.5 * scalar["FWD"])
+    for rule, label in (("lex", ""), ("lex_health_optimum", ", health's optimum")):
+        fwd_first, health_first = means.get(GROUPS[f"{rule}_5FWD-HLT-CST"]), means.get(GROUPS[f"{rule}_HLT-5FWD-CST"])
+        if fwd_first and scalar:
+            checks[f"FWD first{label}: FWD >= SAC's"] = (fwd_first["FWD"], scalar["FWD"])
+            checks[f"FWD first{label}: CST at least 20% lower (>= 0.8 x SAC's)"] = (fwd_first["CST"], 0.8 * scalar["CST"])
+        if fwd_first:
+            checks[f"FWD first{label}: length >= 900"] = (fwd_first["length"], 900.0)
+        if health_first:
+            checks[f"health first{label}: length >= 980"] = (health_first["length"], 980.0)
+        if health_first and scalar:
+            checks[f"health first{label}: FWD >= half SAC's"] = (health_first["FWD"], 0.5 * scalar["FWD"])
     return {"means": means, "bars": {name: [value, bar, bool(value >= bar)] for name, (value, bar) in checks.items()}}
 
 

@@ -31,13 +31,15 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
         _run(tmp_path, f"scalar_5FWD_HLT_CST__s{seed}", 1000, fwd=1000 + 100 * seed, cst=-1000)
         _run(tmp_path, f"lex_5FWD-HLT-CST__s{seed}", 950, fwd=1150, cst=-700)
         _run(tmp_path, f"lex_HLT-5FWD-CST__s{seed}", 990 - seed, fwd=500, cst=-300)
+    _run(tmp_path, "lex_health_optimum_HLT-5FWD-CST__s0", 1000, fwd=600, cst=-500)
     _run(tmp_path, "check_ENV__s0", 1000)
     _run(tmp_path, "check_tianshou_ENV__s0", 1000, reward=2400)
     results = actor_critic_headline.study_headline.headline(
         actor_critic_headline.study_headline.run_scores(tmp_path, actor_critic_headline.GROUPS), actor_critic_headline.GROUPS
     )
     # Ant's own reward has no FWD: no row in the table, the check in the bars
-    assert list(results["groups"]) == list(actor_critic_headline.GROUPS.values())[:3]
+    groups = list(actor_critic_headline.GROUPS.values())
+    assert list(results["groups"]) == [*groups[:3], "LexSAC `[HLT,5FWD,CST]`, health's optimum"]
     assert results["improvement"]["LexSAC `[5FWD,HLT,CST]`"]["CST"][0] == 1.0
     met = {name: value[2] for name, value in actor_critic_headline.bars(results)["bars"].items()}
     assert met == {
@@ -48,9 +50,11 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
         "FWD first: length >= 900": True,
         "health first: length >= 980": True,  # 989
         "health first: FWD >= half SAC's": False,  # 500 against 550
+        "health first, health's optimum: length >= 980": True,  # the one run's 1000 (FWD first has none)
+        "health first, health's optimum: FWD >= half SAC's": True,  # 600 against 550
     }
     copied = actor_critic_headline.record_runs(tmp_path, tmp_path / "record")
-    assert len(copied) == 11 and not list((tmp_path / "record").rglob("*.pkl"))
+    assert len(copied) == 12 and not list((tmp_path / "record").rglob("*.pkl"))
     check = json.loads((tmp_path / "record" / "check_ENV__s0" / "run.json").read_text())
     assert check == {"grid": "runs/actor_critic/grid.yml"}  # the machine's folder not written
 

@@ -447,7 +447,7 @@ def test_the_actor_critic_grid_is_sac_against_lex_sac_on_rl_zoos_entry() -> None
     from sb3_lex.zoo import load_hyperparams
 
     grid = GRID_ALIASES["actor_critic"]
-    runs = expand(grid, [0, 1, 2], budget="main", points="^(scalar|lex)")
+    runs = expand(grid, [0, 1, 2], budget="main", points="^(scalar|lex) ")
     assert len(runs) == 9 and {run.seed for run in runs} == {0, 1, 2}
     points = {run.point.name: run.point for run in runs}
     assert sorted(points) == ["lex [5FWD,HLT,CST]", "lex [HLT,5FWD,CST]", "scalar [5FWD] [HLT] [CST]"]
@@ -468,6 +468,11 @@ def test_the_actor_critic_grid_is_sac_against_lex_sac_on_rl_zoos_entry() -> None
     }
     assert health_first["lagrangian_kwargs"] == {**zoo["lagrangian_kwargs"], "base_weights": [1, 0.2, 1]}
     assert health_first["env_wrapper"] == [{"sb3_lex.MultiObjectiveReward": {"objectives": "[HLT,5FWD,CST]"}}]
+    # the same two orders with health's known optimum (a full episode) in place of its tracked best
+    known = {run.point.name: run.point.hyperparams for run in expand(grid, [0], budget="main", points="^lex_health_optimum")}
+    for order, same, optimum in (("[5FWD,HLT,CST]", fwd_first, [None, 1000]), ("[HLT,5FWD,CST]", health_first, [1000, None])):
+        rule = {**same["lagrangian_kwargs"], "optimum": optimum}
+        assert known[f"lex_health_optimum {order}"] == {**same, "lagrangian_kwargs": rule}
 
 
 def test_a_change_of_the_zoo_recipe_leaves_the_study_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

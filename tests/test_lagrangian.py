@@ -11,7 +11,13 @@ from tbparse import SummaryReader
 
 from sb3_lex import LexDQN
 from sb3_lex.common.envs import LEX_CHOICE_HYPERPARAMS, LEX_TIES_TABLE, LexChoiceEnv, evaluate_lex_choice
-from sb3_lex.common.lagrangian import LagrangianSettings, LagrangianState, first_order_weights, update_lagrangian
+from sb3_lex.common.lagrangian import (
+    LagrangianRule,
+    LagrangianSettings,
+    LagrangianState,
+    first_order_weights,
+    update_lagrangian,
+)
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
 NO_TOLERANCE = dict(relative=[0.0, 0.0], absolute=[0.0, 0.0], noise=[0.0, 0.0])
@@ -104,6 +110,28 @@ def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
     assert noisy[0] == pytest.approx(quiet[0] - 2 * state.standard_error()[0]) and np.isnan(quiet[1])
 
 
+
+def test_a_known_optimum_is_the_bound_and_pushes_the_objective_up():
+    """A tracked best holds a steady return's constraint; a known optimum above it is violated until reached."""
+    settings = dict(tolerance=0.05, noise_tolerance=2.0, smoothing=0.5)
+    tracked = LagrangianRule(LagrangianSettings(**settings), 3)
+    known = LagrangianRule(LagrangianSettings(**settings, optimum=[10.0, None]), 3)
+    integrals = []
+    for episode in range(20):
+        for rule in (tracked, known):
+            rule.end_episode([4.0 + episode % 2, 1.0, 0.0], num_timesteps=episode)  # noisy, around 4.5
+        integrals.append(known.state.integral[0])
+    assert tracked.state.holds[0] and tracked.state.multipliers[0] < 0.1
+    # the bound is the optimum less 5%, without the noise term; the objective without an optimum keeps its tracked best
+    assert known.bounds()[0] == pytest.approx(9.5) and not known.state.holds[0]
+    assert known.state.best[1] == pytest.approx(1.0) and known.bounds()[1] < 1.0
+    assert np.all(np.diff(integrals[2:]) > 0) and known.weights()[0] > tracked.weights()[0] + 1
+    raised = known.state.multipliers[0]
+    for _ in range(30):
+        known.end_episode([10.0, 1.0, 0.0], num_timesteps=99)
+    assert known.state.holds[0] and known.state.multipliers[0] < raised  # reached: the multiplier falls
+
+
 def test_the_weighted_choice_and_its_double_dqn_target():
     model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", **SMALL)
     # Objective 1 prefers bin 1 by 0.1, objective 2 prefers bin 2 by 1: the choice switches at w_1 = 10 w_2
@@ -191,6 +219,10 @@ def test_state_logs_and_save_load(tmp_path):
         (dict(forgetting=-0.01), r"lagrangian_kwargs\['forgetting'\] must be .*got -0.01"),
         (dict(forgetting=[0.0, 1.0]), r"lagrangian_kwargs\['forgetting'\] must be .*got \[0.0, 1.0\]"),
         (dict(forgetting=[0.0, 0.01]), r"lagrangian_kwargs\['forgetting'\] has 2 values, but 2 objectives"),
+        (dict(optimum=10.0), r"\['optimum'\] must be None or a list with one entry per objective but .*got 10.0"),
+        (dict(optimum=[float("nan")]), r"\['optimum'\] must be None or a list .* or None \(unknown\), got \[nan\]"),
+        (dict(optimum=["1000"]), r"lagrangian_kwargs\['optimum'\] must be .*got \['1000'\]"),
+        (dict(optimum=[10.0, None]), r"\['optimum'\] has 2 entries, but 2 objectives need 1 .*got \[10.0, None\]"),
         (dict(warmup_steps=-1), r"lagrangian_kwargs\['warmup_steps'\] must be an int >= 0, got -1"),
         (dict(warmup_steps=1e4), r"lagrangian_kwargs\['warmup_steps'\] must be an int >= 0"),
         (dict(warmup_steps=True), r"lagrangian_kwargs\['warmup_steps'\] must be an int >= 0"),

@@ -12,6 +12,9 @@ that the agent acts on greedily.
 - ``tol_k = relative_k * |Jhat_k| + absolute_k + noise_k * sigma_k``, ``sigma_k`` the standard error of the
   smoothed return (from the episodes' spread): a best of a noisy average lies above its mean, and without this
   term a noisy objective's constraint would never hold.
+- Where objective k's optimum is known (``optimum``: health on Ant, one per step of a full episode), ``Jhat_k`` is
+  that optimum rather than a tracked best, and ``tol_k`` has no noise term (a known optimum is not the best of a
+  noisy average). A tracked best only keeps ``J_k`` from falling; the optimum pushes it up, until the constraint holds.
 - With ``forgetting > 0``, a best not reached again decays towards the current ``J_k`` (a share of the gap per
   episode). A learner's returns are not stationary: on Ant, forward progress peaks in a phase whose health the
   agent does not keep, and an exact best then holds a constraint violated for the rest of training, whose
@@ -40,7 +43,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.logger import Logger
 
-from sb3_lex.common.checks import check_int, check_number, check_numbers
+from sb3_lex.common.checks import check_int, check_number, check_numbers, is_number
 from sb3_lex.common.selection import per_objective_slacks
 
 #: Defaults of the rule's options: the tolerances that find LexChoiceEnv's optimum on 10 of 10 fresh seeds (5% and
@@ -118,6 +121,7 @@ def update_lagrangian(
     relax: float = DEFAULT_RELAX,
     smoothing: float = DEFAULT_SMOOTHING,
     forgetting: float | Sequence[float] = DEFAULT_FORGETTING,
+    optimum: Sequence[float] | None = None,
 ) -> None:
     """
     Fold one finished episode's return vector into the state, in place, and update the multipliers.
@@ -135,6 +139,7 @@ def update_lagrangian(
     :param smoothing: the weight of the past in the moving averages over episodes, in [0, 1)
     :param forgetting: in [0, 1), the share of the gap between ``Jhat_k`` and a lower ``J_k`` that ``Jhat_k``
         gives up per episode (0: ``Jhat_k`` is the exact tracked best); one for all, or K (the last unused)
+    :param optimum: K known optima, NaN where unknown (None: none known): a known one is ``Jhat_k``, not tracked
     """
     episode_return = np.asarray(episode_return, dtype=np.float64)
     previous = state.mean_return.copy()
@@ -152,11 +157,14 @@ def update_lagrangian(
         return
     kp, ki, kd = pid
     forgetting = np.broadcast_to(np.asarray(forgetting, dtype=np.float64), (state.n_objectives,))
+    known = np.full(state.n_objectives, np.nan) if optimum is None else np.asarray(optimum, dtype=np.float64)
     above_hold = True
     standard_error = state.standard_error()
     for k in range(state.n_objectives - 1):
         # Jhat_k: the best smoothed return reached while every constraint above held
-        if np.isnan(state.best[k]) or (above_hold and state.mean_return[k] > state.best[k]):
+        if not np.isnan(known[k]):
+            state.best[k] = known[k]
+        elif np.isnan(state.best[k]) or (above_hold and state.mean_return[k] > state.best[k]):
             state.best[k] = state.mean_return[k]
         elif state.mean_return[k] < state.best[k]:
             state.best[k] -= forgetting[k] * (state.best[k] - state.mean_return[k])
@@ -196,6 +204,10 @@ class LagrangianSettings:
     :param forgetting: in [0, 1), the share of the gap to a lower smoothed return that the tracked best ``Jhat_k``
         gives up per episode (0: the exact best, a fixed bound); one number for all, or one per objective but the
         last
+    :param optimum: None, or one entry per objective but the last: the best return that objective can reach where
+        it is known (a number), None where not. A known optimum is that constraint's ``Jhat_k`` in place of the
+        tracked best, without the noise tolerance: the constraint then pushes the objective up to the optimum less
+        its tolerance instead of only keeping it from falling (on Ant, health: a full episode of 1000 steps)
     :param warmup_steps: episodes that end before this many env steps do not feed the constraints (0: every
         episode does). While exploration decays, the returns change with it rather than with the policy: on Ant a
         health multiplier wound up in the first 10k steps and held the agent still (benchmarks/RESULTS.md)
@@ -209,6 +221,7 @@ class LagrangianSettings:
     relax: float = DEFAULT_RELAX
     smoothing: float = DEFAULT_SMOOTHING
     forgetting: float | tuple[float, ...] = DEFAULT_FORGETTING
+    optimum: tuple[float | None, ...] | None = None
     warmup_steps: int = 0
 
     def __post_init__(self) -> None:
@@ -222,7 +235,18 @@ class LagrangianSettings:
         check_number("lagrangian_kwargs['smoothing']", self.smoothing, 0.0, 1.0, high_open=True)
         check_numbers("lagrangian_kwargs['forgetting']", self.forgetting, 0.0, 1.0, high_open=True)
         check_int("lagrangian_kwargs['warmup_steps']", self.warmup_steps)
-        for name in ("base_weights", "tolerance", "absolute_tolerance", "noise_tolerance", "pid", "forgetting"):
+        optimum = self.optimum
+        if optimum is not None and (
+            isinstance(optimum, str)
+            or not isinstance(optimum, Sequence)
+            or not optimum
+            or not all(value is None or is_number(value) for value in optimum)
+        ):
+            raise ValueError(
+                "lagrangian_kwargs['optimum'] must be None or a list with one entry per objective but the last, each "
+                f"a finite number (the objective's known optimum) or None (unknown), got {optimum!r}"
+            )
+        for name in ("base_weights", "tolerance", "absolute_tolerance", "noise_tolerance", "pid", "forgetting", "optimum"):
             value = getattr(self, name)
             if isinstance(value, list):  # hashable, and equal whether given as a list or a tuple
                 object.__setattr__(self, name, tuple(value))
@@ -273,6 +297,17 @@ class LagrangianRule:
         )
         self.noise_tolerances = per_objective_slacks(option("noise_tolerance"), settings.noise_tolerance, k, "sequential")
         self.forgettings = per_objective_slacks(option("forgetting"), settings.forgetting, k, "sequential")
+        self.optima = np.full(k, np.nan)
+        if settings.optimum is not None:
+            if len(settings.optimum) != k - 1:
+                raise ValueError(
+                    f"lagrangian_kwargs['optimum'] has {len(settings.optimum)} entries, but {k} objectives need {k - 1} "
+                    f"(one per objective but the last, None where unknown): got {list(settings.optimum)}"
+                )
+            self.optima[:-1] = [np.nan if value is None else value for value in settings.optimum]
+            # a known optimum is not the best of a noisy average: no noise tolerance below it
+            noise = zip(self.optima, self.noise_tolerances, strict=True)
+            self.noise_tolerances = tuple(n if np.isnan(optimum) else 0.0 for optimum, n in noise)
         base = settings.base_weights
         if isinstance(base, tuple) and len(base) != k:
             raise ValueError(
@@ -304,7 +339,7 @@ class LagrangianRule:
         s = self.settings
         update_lagrangian(
             self.state, episode_return, self.tolerances, self.absolute_tolerances, self.noise_tolerances,
-            s.pid, s.relax, s.smoothing, self.forgettings,
+            s.pid, s.relax, s.smoothing, self.forgettings, self.optima,
         )  # fmt: skip
         return True
 

@@ -74,7 +74,7 @@ class LexDQN(BinnedDQN):
         step). The default 1 with ``slack=0.01`` is the best setting of ``benchmarks/lex_choice.py``
     :param lagrangian_kwargs: ``"lagrangian"``: the rule's options (:class:`~sb3_lex.common.lagrangian.LagrangianSettings`:
         ``base_weights``, ``tolerance``, ``absolute_tolerance``, ``noise_tolerance``, ``pid``, ``relax``,
-        ``smoothing``, ``forgetting``, ``warmup_steps``); None: its defaults
+        ``smoothing``, ``forgetting``, ``optimum``, ``warmup_steps``); None: its defaults
     :param kwargs: every other argument of :class:`BinnedDQN` (``n_bins``, ``learning_rate``, ``buffer_size``, ...)
     """
 

@@ -122,7 +122,7 @@ class LexSAC(SAC):
     :param n_objectives: K; inferred from the env's ``reward_space`` when None
     :param lagrangian_kwargs: the return-level rule's options
         (:class:`~sb3_lex.common.lagrangian.LagrangianSettings`: ``base_weights`` (1 by default), ``tolerance``,
-        ``absolute_tolerance``, ``noise_tolerance``, ``pid``, ``relax``, ``smoothing``, ``forgetting``,
+        ``absolute_tolerance``, ``noise_tolerance``, ``pid``, ``relax``, ``smoothing``, ``forgetting``, ``optimum``,
         ``warmup_steps``); None: its defaults
     :param twin_minimum: where the twin critics' minimum is taken, in the targets and the actor's loss:
         ``"weighted_sum"`` (the critic whose ``sum_k w_k Q_ik`` is lowest, as SAC takes it on its one value) or

@@ -3,8 +3,9 @@
 # and SAC on Ant's own reward, one seed, which checks the setup against the published 3532-3561 at 300k steps (with
 # RL Zoo's entry, and with the settings of Tianshou's baseline).
 #
-#   sb3-lex benchmark actor_critic --points '^(scalar|lex)' --seeds 0-2 --workers 2 -o runs/actor_critic   # 9 runs
+#   sb3-lex benchmark actor_critic --points '^(scalar|lex) ' --seeds 0-2 --workers 2 -o runs/actor_critic  # 9 runs
 #   sb3-lex benchmark actor_critic --points '^check' --seeds 0 --workers 2 -o runs/actor_critic             # 2 runs
+#   sb3-lex benchmark actor_critic --points '^lex_health' --seeds 0-2 --workers 2 -o runs/actor_critic      # 6 runs
 #
 # About 2 CPU hours per run at SB3 SAC's speed (benchmarks/throughput.py); the runs resume after a stop.
 # Every group but check_tianshou starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's
@@ -60,6 +61,20 @@ groups:
         "[HLT,5FWD,CST]":
           env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
           lagrangian_kwargs: {base_weights: [1, 0.2, 1]}
+  # LexSAC with health's known optimum, a full episode of 1000 steps, as its constraint's Jhat in place of the
+  # tracked best (the bound: 950). Seed 0 of both lex orders kept health near the best it had reached, 613 and 729
+  # steps, which held the constraints at their bounds without pushing health up (benchmarks/RESULTS.md,
+  # eighteenth session); the known optimum pushes it up until the episodes last
+  lex_health_optimum:
+    algo: lex_sac
+    axes:
+      order:
+        "[5FWD,HLT,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[5FWD,HLT,CST]"}}]
+          lagrangian_kwargs: {optimum: [null, 1000]}
+        "[HLT,5FWD,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
+          lagrangian_kwargs: {base_weights: [1, 0.2, 1], optimum: [1000, null]}
   # SAC on Ant-v4's own reward, one seed: the setup's check (at least 2500 at 300k steps)
   check:
     algo: sac
