@@ -207,7 +207,9 @@ class LagrangianSettings:
     :param optimum: None, or one entry per objective but the last: the best return that objective can reach where
         it is known (a number), None where not. A known optimum is that constraint's ``Jhat_k`` in place of the
         tracked best, without the noise tolerance: the constraint then pushes the objective up to the optimum less
-        its tolerance instead of only keeping it from falling (on Ant, health: a full episode of 1000 steps)
+        its tolerance instead of only keeping it from falling (on Ant, health: a full episode of 1000 steps). The
+        returns are the training episodes': where the exploring policy cannot reach the bound, the multiplier rises
+        without a stop (LexSAC on Ant stood still with it: benchmarks/RESULTS.md)
     :param warmup_steps: episodes that end before this many env steps do not feed the constraints (0: every
         episode does). While exploration decays, the returns change with it rather than with the policy: on Ant a
         health multiplier wound up in the first 10k steps and held the agent still (benchmarks/RESULTS.md)

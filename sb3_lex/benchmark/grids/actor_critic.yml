@@ -64,7 +64,9 @@ groups:
   # LexSAC with health's known optimum, a full episode of 1000 steps, as its constraint's Jhat in place of the
   # tracked best (the bound: 950). Seed 0 of both lex orders kept health near the best it had reached, 613 and 729
   # steps, which held the constraints at their bounds without pushing health up (benchmarks/RESULTS.md,
-  # eighteenth session); the known optimum pushes it up until the episodes last
+  # eighteenth session); the known optimum was to push it up until the episodes last 950 steps.
+  # Its seed 0 in both orders stood instead (stopped at 160-170k: greedy episodes of 1000 steps, 0-3 m walked): the
+  # stochastic training episodes never reached 950 steps, so health's multiplier wound up (RESULTS.md, twentieth session)
   lex_health_optimum:
     algo: lex_sac
     axes:
