@@ -110,7 +110,6 @@ def test_the_noise_tolerance_lowers_the_bound_of_a_noisy_objective():
     assert noisy[0] == pytest.approx(quiet[0] - 2 * state.standard_error()[0]) and np.isnan(quiet[1])
 
 
-
 def test_a_known_optimum_is_the_bound_and_pushes_the_objective_up():
     """A tracked best holds a steady return's constraint; a known optimum above it is violated until reached."""
     settings = dict(tolerance=0.05, noise_tolerance=2.0, smoothing=0.5)
