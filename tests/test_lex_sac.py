@@ -26,6 +26,7 @@ from sb3_lex import ALGOS, LexSAC
 from sb3_lex.common.checkpoints import ResumableCheckpointCallback, latest_checkpoint, resume
 from sb3_lex.common.envs import LEX_CHOICE_BOX_HYPERPARAMS, LEX_CHOICE_BOX_STEPS, LexChoiceBoxEnv, evaluate_lex_choice_box
 from sb3_lex.common.naming import make_run_record
+from sb3_lex.evaluation.callbacks import LexEvalCallback
 from sb3_lex.lex_sac.lex_sac import soft_targets, twin_min, weighted_min
 from sb3_lex.lex_sac.policies import LexContinuousCritic
 from sb3_lex.zoo import HYPERPARAMS_DIR
@@ -244,6 +245,46 @@ def test_a_resumed_run_goes_on_as_the_run_never_stopped(tmp_path):
         th.testing.assert_close(ours, theirs, rtol=0, atol=0)
 
 
+def _evaluation(tmp_path, eval_freq: int = 50) -> LexEvalCallback:
+    eval_env = DummyVecEnv([lambda: Monitor(LexChoiceBoxEnv())])
+    return LexEvalCallback(eval_env, n_eval_episodes=3, eval_freq=eval_freq, log_path=str(tmp_path), verbose=0)
+
+
+def test_evaluation_feedback_folds_in_the_greedy_episodes_only(tmp_path):
+    feedback = dict(lagrangian_kwargs=dict(feedback="evaluation", smoothing=0.5, warmup_steps=100), seed=0, **SMALL)
+    model = LexSAC("MlpPolicy", LexChoiceBoxEnv(), **feedback)
+    with pytest.raises(ValueError, match=r"\['feedback'\]='evaluation' feeds the constraints .* but learn\(\) has none"):
+        model.learn(10, callback=_evaluation(tmp_path, eval_freq=0))
+    evaluation = _evaluation(tmp_path)
+    model.learn(200, callback=[ResumableCheckpointCallback(1000, str(tmp_path / "checkpoints")), evaluation])
+    # the evaluations at 100, 150 and 200 steps (not the one at 50, before the warm-up), 3 episodes each; none of
+    # the 40 training episodes
+    assert model.lagrangian_state.episodes == 9
+    last = [[episode["obj1"], episode["obj2"]] for episode in evaluation.last_episodes]
+    assert len(last) == 3 and np.all(np.isfinite(model.lagrangian_state.best[:1]))
+    # the smoothed returns end on the last evaluation's episodes: at most their spread away from their mean
+    assert np.all(np.abs(model.lagrangian_state.mean_return - np.mean(last, axis=0)) <= np.ptp(last, axis=0) + 1e-9)
+
+
+def test_a_resumed_run_fed_by_evaluations_goes_on_as_the_run_never_stopped(tmp_path):
+    """A checkpoint at an evaluation's step (150) holds what that evaluation folded in: the uninterrupted run's state."""
+
+    def make_env() -> DummyVecEnv:
+        return DummyVecEnv([lambda: Monitor(LexChoiceBoxEnv())])
+
+    settings = dict(seed=0, lagrangian_kwargs=dict(feedback="evaluation", smoothing=0.5), **SMALL)
+    model = LexSAC("MlpPolicy", make_env(), **settings)
+    checkpoints = ResumableCheckpointCallback(150, str(tmp_path / "checkpoints"), keep_replay_buffers=None)
+    model.learn(300, callback=[_evaluation(tmp_path / "a", eval_freq=75), checkpoints])
+    for path in (tmp_path / "checkpoints").glob("*_300_steps*"):
+        path.unlink()  # as if stopped between 150 and 300 steps
+    checkpoint = latest_checkpoint(tmp_path)
+    resumed = resume(checkpoint, LexSAC, make_env(), 300, callback=_evaluation(tmp_path / "b", eval_freq=75))
+    assert resumed.lagrangian_state.episodes == model.lagrangian_state.episodes == 12
+    np.testing.assert_array_equal(resumed.lagrangian_state.multipliers, model.lagrangian_state.multipliers)
+    np.testing.assert_array_equal(resumed.lagrangian_state.mean_return, model.lagrangian_state.mean_return)
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
@@ -253,6 +294,7 @@ def test_a_resumed_run_goes_on_as_the_run_never_stopped(tmp_path):
         (dict(lagrangian_kwargs=dict(base_weights=[1.0, 2.0, 3.0])), r"\['base_weights'\] has 3 values, but there are 2"),
         (dict(lagrangian_kwargs=dict(relax=0.0)), r"\['relax'\] must be a finite number in \(0, 1\], got 0.0"),
         (dict(lagrangian_kwargs=[("relax", 0.1)]), "lagrangian_kwargs must be a dict of options or None"),
+        (dict(lagrangian_kwargs=dict(feedback="greedy")), r"\[.feedback.\] must be one of .* got .greedy."),
         (dict(ent_coef="automatic"), r"ent_coef must be 'auto', 'auto_<initial value > 0>' or a number > 0, got 'automatic'"),
         (dict(ent_coef="auto_0"), r"ent_coef must be .* got 'auto_0'"),
         (dict(ent_coef=-0.1), r"ent_coef must be .* got -0.1"),

@@ -15,6 +15,10 @@ that the agent acts on greedily.
 - Where objective k's optimum is known (``optimum``: health on Ant, one per step of a full episode), ``Jhat_k`` is
   that optimum rather than a tracked best, and ``tol_k`` has no noise term (a known optimum is not the best of a
   noisy average). A tracked best only keeps ``J_k`` from falling; the optimum pushes it up, until the constraint holds.
+- ``J_k`` comes from the training episodes (``feedback="training"``) or from the greedy episodes of a
+  :class:`~sb3_lex.evaluation.callbacks.LexEvalCallback` (``feedback="evaluation"``): the policy that the test phase
+  measures. An exploring policy may never reach a bound that its greedy policy reaches (on Ant, SAC's stochastic
+  episodes stay short of 950 steps of health), and its multiplier then winds up without a stop.
 - With ``forgetting > 0``, a best not reached again decays towards the current ``J_k`` (a share of the gap per
   episode). A learner's returns are not stationary: on Ant, forward progress peaks in a phase whose health the
   agent does not keep, and an exact best then holds a constraint violated for the rest of training, whose
@@ -41,6 +45,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import Logger
 
 from sb3_lex.common.checks import check_int, check_number, check_numbers, is_number
@@ -55,6 +60,8 @@ DEFAULT_RELAX = 0.01
 DEFAULT_SMOOTHING = 0.9
 DEFAULT_NOISE_TOLERANCE = 1.0
 DEFAULT_FORGETTING = 0.0
+#: where the returns ``J_k`` come from: the training episodes, or the greedy episodes of a LexEvalCallback
+FEEDBACKS = ("training", "evaluation")
 
 
 @dataclass
@@ -209,7 +216,11 @@ class LagrangianSettings:
         tracked best, without the noise tolerance: the constraint then pushes the objective up to the optimum less
         its tolerance instead of only keeping it from falling (on Ant, health: a full episode of 1000 steps). The
         returns are the training episodes': where the exploring policy cannot reach the bound, the multiplier rises
-        without a stop (LexSAC on Ant stood still with it: benchmarks/RESULTS.md)
+        without a stop (LexSAC on Ant stood still with it: benchmarks/RESULTS.md), unless ``feedback="evaluation"``
+    :param feedback: where the episode returns come from: ``"training"`` (the training episodes, exploration
+        included) or ``"evaluation"`` (the greedy episodes of a :class:`~sb3_lex.evaluation.callbacks.LexEvalCallback`
+        passed to ``learn``, which feeds the rule after each evaluation). The unit of ``smoothing`` and of the PID's
+        steps is then an evaluation episode
     :param warmup_steps: episodes that end before this many env steps do not feed the constraints (0: every
         episode does). While exploration decays, the returns change with it rather than with the policy: on Ant a
         health multiplier wound up in the first 10k steps and held the agent still (benchmarks/RESULTS.md)
@@ -224,6 +235,7 @@ class LagrangianSettings:
     smoothing: float = DEFAULT_SMOOTHING
     forgetting: float | tuple[float, ...] = DEFAULT_FORGETTING
     optimum: tuple[float | None, ...] | None = None
+    feedback: str = "training"
     warmup_steps: int = 0
 
     def __post_init__(self) -> None:
@@ -237,6 +249,8 @@ class LagrangianSettings:
         check_number("lagrangian_kwargs['smoothing']", self.smoothing, 0.0, 1.0, high_open=True)
         check_numbers("lagrangian_kwargs['forgetting']", self.forgetting, 0.0, 1.0, high_open=True)
         check_int("lagrangian_kwargs['warmup_steps']", self.warmup_steps)
+        if self.feedback not in FEEDBACKS:
+            raise ValueError(f"lagrangian_kwargs['feedback'] must be one of {list(FEEDBACKS)}, got {self.feedback!r}")
         optimum = self.optimum
         if optimum is not None and (
             isinstance(optimum, str)
@@ -349,20 +363,38 @@ class LagrangianRule:
         self, episode_returns: np.ndarray, infos: Sequence[dict[str, Any]], dones: np.ndarray, num_timesteps: int
     ) -> bool:
         """
-        Add one env step's reward vectors (``info["vector_reward"]``) to each env's running episode return, and fold
-        in the episodes that ended (:meth:`end_episode`), starting those envs' returns again from 0.
+        With ``feedback="training"``: add one env step's reward vectors (``info["vector_reward"]``) to each env's
+        running episode return, and fold in the episodes that ended (:meth:`end_episode`), starting those envs'
+        returns again from 0.
 
         :param episode_returns: each env's return vector of its running episode, ``(n_envs, K)``, updated in place
         :param infos: the step's infos, one per env
         :param dones: which envs' episodes ended at this step
         :param num_timesteps: the env steps so far
-        :return: whether an episode was folded in (the weights may have changed)
+        :return: whether an episode was folded in (the weights may have changed; never with ``feedback="evaluation"``)
         """
+        if self.settings.feedback != "training":
+            return False
         episode_returns += np.stack([np.asarray(info["vector_reward"], dtype=np.float64) for info in infos])
         folded = False
         for env_index in np.flatnonzero(dones):
             folded = self.end_episode(episode_returns[env_index], num_timesteps) or folded
             episode_returns[env_index] = 0.0
+        return folded
+
+    def fold_evaluation(self, episode_returns: Sequence[Sequence[float]], num_timesteps: int) -> bool:
+        """
+        With ``feedback="evaluation"``: fold in an evaluation's greedy episodes (:meth:`end_episode`), in order.
+
+        :param episode_returns: each episode's K objective returns
+        :param num_timesteps: the env steps so far
+        :return: whether an episode was folded in (the weights may have changed; never with ``feedback="training"``)
+        """
+        if self.settings.feedback != "evaluation":
+            return False
+        folded = False
+        for episode_return in episode_returns:
+            folded = self.end_episode(episode_return, num_timesteps) or folded
         return folded
 
     def record(self, logger: Logger) -> None:
@@ -376,3 +408,26 @@ class LagrangianRule:
                 logger.record(f"rollout/bound_obj{k + 1}", float(bounds[k]))
                 # >= 0 while the constraint holds
                 logger.record(f"rollout/constraint_obj{k + 1}", float(state.mean_return[k] - bounds[k]))
+
+
+def check_feedback(settings: LagrangianSettings, callback: BaseCallback) -> None:
+    """
+    :param settings: the rule's options
+    :param callback: the callback of ``learn`` (after ``_setup_learn``)
+    :raises ValueError: ``feedback="evaluation"`` without a LexEvalCallback that evaluates (the constraints would
+        never be fed)
+    """
+    from sb3_lex.evaluation.callbacks import LexEvalCallback
+
+    def every(callback: BaseCallback) -> list[BaseCallback]:
+        inner = callback.callbacks if isinstance(callback, CallbackList) else []
+        return [callback, *(c for each in inner for c in every(each))]
+
+    if settings.feedback == "evaluation" and not any(
+        isinstance(c, LexEvalCallback) and c.eval_freq > 0 for c in every(callback)
+    ):
+        raise ValueError(
+            "lagrangian_kwargs['feedback']='evaluation' feeds the constraints from the greedy episodes of a "
+            "LexEvalCallback with eval_freq > 0, but learn() has none: pass one (sb3-lex train: --eval-freq > 0), or "
+            "use feedback='training'"
+        )

@@ -29,7 +29,9 @@ class LexEvalCallback(EvalCallback):
     - ``eval/inactive_terminations``: the share of episodes cut by
       :class:`~sb3_lex.evaluation.cutoffs.InactivityTermination` (logged when ``eval_env`` has that wrapper);
 
-    and keeps ``best_model.zip`` by ``best_metric``, with ``best_model.json`` beside it (metric, value, step).
+    feeds the return-level rule of a model whose ``lagrangian_kwargs`` say ``feedback="evaluation"`` (LexDQN,
+    LexSAC) with each evaluation's objective returns, and keeps ``best_model.zip`` by ``best_metric``, with
+    ``best_model.json`` beside it (metric, value, step).
     Build the evaluation env with the test-phase cut-offs inside ``Monitor`` (see
     :func:`sb3_lex.evaluation.test_phase.make_test_env`), else SB3 does not count the episodes they cut.
     A resumed run (``model.num_timesteps > 0`` when learning starts) keeps its earlier evaluations in
@@ -177,6 +179,22 @@ class LexEvalCallback(EvalCallback):
         if self._counts_inactivity:
             self.logger.record("eval/inactive_terminations", float(np.mean([e["inactive"] for e in self.last_episodes])))
 
+    def _feed_return_level_rule(self) -> None:
+        """A model whose return-level rule takes ``feedback="evaluation"``: fold in this evaluation's episodes."""
+        rule = getattr(self.model, "lagrangian", None)
+        if rule is None or rule.settings.feedback != "evaluation":
+            return
+        keys = [f"obj{k}" for k in range(1, rule.n_objectives + 1)]
+        if not all(set(keys) <= set(episode) for episode in self.last_episodes):
+            raise ValueError(
+                f"lagrangian_kwargs['feedback']='evaluation' needs the objectives {keys} of every evaluation episode "
+                "(info['vector_reward']): wrap the evaluation env as the training env (MultiObjectiveReward)"
+            )
+        returns = [[episode[key] for key in keys] for episode in self.last_episodes]
+        if rule.fold_evaluation(returns, self.num_timesteps):
+            self.model._apply_objective_weights()
+            rule.record(self.logger)
+
     def _metric_value(self) -> float | tuple[float, ...]:
         if self.best_metric == "reward":
             return self.last_mean_reward
@@ -204,6 +222,7 @@ class LexEvalCallback(EvalCallback):
         continue_training = super()._on_step()
         if not evaluates:
             return continue_training
+        self._feed_return_level_rule()
         self.last_metric_value = value = self._metric_value()
         # tuples compare lexicographically
         if self.best_metric_value is None or value > self.best_metric_value:

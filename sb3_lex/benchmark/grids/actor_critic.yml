@@ -5,7 +5,7 @@
 #
 #   sb3-lex benchmark actor_critic --points '^(scalar|lex) ' --seeds 0-2 --workers 2 -o runs/actor_critic  # 9 runs
 #   sb3-lex benchmark actor_critic --points '^check' --seeds 0 --workers 2 -o runs/actor_critic             # 2 runs
-#   sb3-lex benchmark actor_critic --points '^lex_health' --seeds 0-2 --workers 2 -o runs/actor_critic      # 6 runs
+#   sb3-lex benchmark actor_critic --points '^lex_health_optimum' --seeds 0-2 --workers 2 -o runs/actor_critic  # 6 runs
 #
 # About 2 CPU hours per run at SB3 SAC's speed (benchmarks/throughput.py); the runs resume after a stop.
 # Every group but check_tianshou starts from RL Zoo's SAC entry for Ant-v4 (rl_zoo3/hyperparams/sac.yml: SAC's
@@ -77,6 +77,19 @@ groups:
         "[HLT,5FWD,CST]":
           env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
           lagrangian_kwargs: {base_weights: [1, 0.2, 1], optimum: [1000, null]}
+  # The same known optimum, fed by the greedy evaluation episodes (feedback: evaluation), the policy the test phase
+  # measures, instead of the exploring policy's training episodes; an evaluation of 5 episodes every 5000 steps:
+  #   sb3-lex benchmark actor_critic --points '^lex_health_greedy' --seeds 0 --workers 2 --train-args "--eval-freq 5000"
+  lex_health_greedy:
+    algo: lex_sac
+    axes:
+      order:
+        "[5FWD,HLT,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[5FWD,HLT,CST]"}}]
+          lagrangian_kwargs: {optimum: [null, 1000], feedback: evaluation}
+        "[HLT,5FWD,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
+          lagrangian_kwargs: {base_weights: [1, 0.2, 1], optimum: [1000, null], feedback: evaluation}
   # SAC on Ant-v4's own reward, one seed: the setup's check (at least 2500 at 300k steps)
   check:
     algo: sac
