@@ -7,6 +7,8 @@ options, and learning the lexicographic optimum where the weighted sum's optimum
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 from tbparse import SummaryReader
 
 from sb3_lex import LexDQN
@@ -18,6 +20,7 @@ from sb3_lex.common.lagrangian import (
     first_order_weights,
     update_lagrangian,
 )
+from sb3_lex.evaluation.callbacks import LexEvalCallback
 
 SMALL = dict(learning_starts=50, batch_size=16, buffer_size=1000, policy_kwargs=dict(net_arch=[32]))
 NO_TOLERANCE = dict(relative=[0.0, 0.0], absolute=[0.0, 0.0], noise=[0.0, 0.0])
@@ -259,6 +262,17 @@ def test_episodes_before_the_warmup_do_not_feed_the_constraints(tmp_path):
     assert plain.lagrangian_state.episodes == 200
     warm.save(tmp_path / "model.zip")
     assert LexDQN.load(tmp_path / "model.zip").lagrangian.settings.warmup_steps == 500
+
+
+def test_evaluation_feedback_needs_an_evaluation_and_folds_in_its_episodes(tmp_path):
+    model = LexDQN("MlpPolicy", LexChoiceEnv(), selection="lagrangian", lagrangian_kwargs=dict(feedback="evaluation"),
+                   **SMALL)  # fmt: skip
+    with pytest.raises(ValueError, match=r"feedback'\]='evaluation' .* LexEvalCallback with eval_freq > 0"):
+        model.learn(100)
+    evaluation = LexEvalCallback(DummyVecEnv([lambda: Monitor(LexChoiceEnv())]), n_eval_episodes=4, eval_freq=250,
+                                 verbose=0)  # fmt: skip
+    model.learn(1000, callback=evaluation)
+    assert model.lagrangian_state.episodes == 16  # 4 evaluations of 4 episodes, none of the 200 training episodes
 
 
 def test_other_rules_have_no_multipliers():
