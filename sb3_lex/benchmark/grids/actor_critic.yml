@@ -80,6 +80,8 @@ groups:
   # The same known optimum, fed by the greedy evaluation episodes (feedback: evaluation), the policy the test phase
   # measures, instead of the exploring policy's training episodes; an evaluation of 5 episodes every 5000 steps:
   #   sb3-lex benchmark actor_critic --points '^lex_health_greedy' --seeds 0 --workers 2 --train-args "--eval-freq 5000"
+  # Its seed 0 in both orders walked, slowly: health's weight rose to 8-9 and the gait came late (health first 852
+  # steps, FWD 544; FWD first 743 steps, FWD 662; RESULTS.md, twenty-second session)
   lex_health_greedy:
     algo: lex_sac
     axes:
