@@ -397,6 +397,27 @@ class LagrangianRule:
             folded = self.end_episode(episode_return, num_timesteps) or folded
         return folded
 
+    def check_callback(self, callback: BaseCallback) -> None:
+        """
+        :param callback: the callback of ``learn`` (after ``_setup_learn``)
+        :raises ValueError: ``feedback="evaluation"`` without a LexEvalCallback that evaluates (nothing would feed the
+            constraints)
+        """
+        if self.settings.feedback != "evaluation":
+            return
+        from sb3_lex.evaluation.callbacks import LexEvalCallback
+
+        def every(callback: BaseCallback) -> list[BaseCallback]:
+            inner = callback.callbacks if isinstance(callback, CallbackList) else []
+            return [callback, *(c for each in inner for c in every(each))]
+
+        if not any(isinstance(c, LexEvalCallback) and c.eval_freq > 0 for c in every(callback)):
+            raise ValueError(
+                "lagrangian_kwargs['feedback']='evaluation' feeds the constraints from the greedy episodes of a "
+                "LexEvalCallback with eval_freq > 0, but learn() has none: pass one (sb3-lex train: --eval-freq > 0), "
+                "or use feedback='training'"
+            )
+
     def record(self, logger: Logger) -> None:
         """Log each objective's weight and smoothed return, and each constraint's multiplier, bound and margin."""
         weights, bounds, state = self.weights(), self.bounds(), self.state
@@ -409,25 +430,3 @@ class LagrangianRule:
                 # >= 0 while the constraint holds
                 logger.record(f"rollout/constraint_obj{k + 1}", float(state.mean_return[k] - bounds[k]))
 
-
-def check_feedback(settings: LagrangianSettings, callback: BaseCallback) -> None:
-    """
-    :param settings: the rule's options
-    :param callback: the callback of ``learn`` (after ``_setup_learn``)
-    :raises ValueError: ``feedback="evaluation"`` without a LexEvalCallback that evaluates (the constraints would
-        never be fed)
-    """
-    from sb3_lex.evaluation.callbacks import LexEvalCallback
-
-    def every(callback: BaseCallback) -> list[BaseCallback]:
-        inner = callback.callbacks if isinstance(callback, CallbackList) else []
-        return [callback, *(c for each in inner for c in every(each))]
-
-    if settings.feedback == "evaluation" and not any(
-        isinstance(c, LexEvalCallback) and c.eval_freq > 0 for c in every(callback)
-    ):
-        raise ValueError(
-            "lagrangian_kwargs['feedback']='evaluation' feeds the constraints from the greedy episodes of a "
-            "LexEvalCallback with eval_freq > 0, but learn() has none: pass one (sb3-lex train: --eval-freq > 0), or "
-            "use feedback='training'"
-        )

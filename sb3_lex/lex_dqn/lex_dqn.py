@@ -12,7 +12,7 @@ from torch.nn import functional as F
 from sb3_lex.binned_dqn.binned_dqn import BinnedDQN, action_values
 from sb3_lex.common.buffers import VectorRewardReplayBuffer
 from sb3_lex.common.checks import check_choice, check_int, check_number, check_numbers
-from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState, check_feedback
+from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
 from sb3_lex.common.objectives import n_objectives_of, vector_reward_buffer
 from sb3_lex.common.selection import SlackSpec, preferred_set_sizes
 from sb3_lex.lex_dqn.policies import (
@@ -203,9 +203,9 @@ class LexDQN(BinnedDQN):
         resets = reset_num_timesteps or self._last_obs is None  # as OffPolicyAlgorithm decides to reset the env
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if self.lagrangian is not None:
-            check_feedback(self.lagrangian.settings, result[1])
-        if resets and self.lagrangian is not None:
-            self._episode_vector_returns[:] = 0.0
+            self.lagrangian.check_callback(result[1])
+            if resets:
+                self._episode_vector_returns[:] = 0.0
         return result
 
     def _loss(self, current_q_values: th.Tensor, target_q_values: th.Tensor) -> tuple[th.Tensor, np.ndarray, float | None]:

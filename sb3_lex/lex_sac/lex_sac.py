@@ -12,7 +12,7 @@ from stable_baselines3.common.utils import polyak_update
 
 from sb3_lex.common.buffers import VectorRewardReplayBuffer
 from sb3_lex.common.checks import check_int, is_number
-from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState, check_feedback
+from sb3_lex.common.lagrangian import LagrangianRule, LagrangianSettings, LagrangianState
 from sb3_lex.common.objectives import n_objectives_of, vector_reward_buffer
 from sb3_lex.lex_sac.policies import CnnPolicy, LexContinuousCritic, LexSACPolicy, MlpPolicy
 
@@ -225,7 +225,7 @@ class LexSAC(SAC):
         resets = reset_num_timesteps or self._last_obs is None  # as OffPolicyAlgorithm decides to reset the env
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         assert self.lagrangian is not None
-        check_feedback(self.lagrangian.settings, result[1])
+        self.lagrangian.check_callback(result[1])
         if resets:
             self._episode_vector_returns[:] = 0.0
         return result
