@@ -107,3 +107,14 @@ groups:
     axes:
       reward:
         "[ENV]": {}
+  # LexSAC with check_tianshou's settings, health first, seed 0: does the recipe behind the published baseline also
+  # serve the lex bars (RESULTS.md, twenty-third session)?
+  #   sb3-lex benchmark actor_critic --points '^lex_tianshou ' --seeds 0 --workers 1 --train-args "--eval-freq 50000"
+  lex_tianshou:
+    algo: lex_sac
+    hyperparams: {learning_rate: !!float 1e-3, ent_coef: 0.2}
+    axes:
+      order:
+        "[HLT,5FWD,CST]":
+          env_wrapper: [{sb3_lex.MultiObjectiveReward: {objectives: "[HLT,5FWD,CST]"}}]
+          lagrangian_kwargs: {base_weights: [1, 0.2, 1]}
