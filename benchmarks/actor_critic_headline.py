@@ -35,7 +35,8 @@ RECORD = HERE / "actor_critic"
 #: how the recorded files name the study's folder
 RECORDED_AS = "runs/actor_critic"
 #: run folder prefix -> group; the first is the scalar one, then LexSAC's two orders on the tracked best, on health's
-#: known optimum and on that optimum fed by greedy evaluations, and the last two (Ant's own reward) only check the setup
+#: known optimum, on that optimum fed by greedy evaluations and (health first) with Tianshou's settings, and the last
+#: two (Ant's own reward) only check the setup
 GROUPS = {
     "scalar_5FWD_HLT_CST": "SAC `5FWD+HLT+CST`",
     "lex_5FWD-HLT-CST": "LexSAC `[5FWD,HLT,CST]`",
@@ -44,6 +45,7 @@ GROUPS = {
     "lex_health_optimum_HLT-5FWD-CST": "LexSAC `[HLT,5FWD,CST]`, health's optimum",
     "lex_health_greedy_5FWD-HLT-CST": "LexSAC `[5FWD,HLT,CST]`, health's optimum on greedy episodes",
     "lex_health_greedy_HLT-5FWD-CST": "LexSAC `[HLT,5FWD,CST]`, health's optimum on greedy episodes",
+    "lex_tianshou_HLT-5FWD-CST": "LexSAC `[HLT,5FWD,CST]`, Tianshou's settings",
     "check_ENV": "SAC, Ant's reward",
     "check_tianshou_ENV": "SAC, Ant's reward, Tianshou's settings",
 }
@@ -55,8 +57,8 @@ def bars(results: dict[str, Any]) -> dict[str, Any]:
     """
     :return: the issue's bars on plain means over runs: SAC on Ant's reward >= 2500; FWD first: FWD >= SAC's on
         5FWD+HLT+CST, length >= 900, a control cost at least 20% lower; health first: length >= 980, FWD >= half
-        SAC's (for LexSAC on the tracked best, on health's known optimum and on that optimum fed by greedy
-        evaluations); each with the means it compares and
+        SAC's (for LexSAC on the tracked best, on health's known optimum, on that optimum fed by greedy
+        evaluations and with Tianshou's settings); each with the means it compares and
         whether it is met
     """
     means: dict[str, dict[str, float]] = {}
@@ -73,9 +75,10 @@ def bars(results: dict[str, Any]) -> dict[str, Any]:
     if check_tianshou:  # not one of the issue's bars: whether a missed check is RL Zoo's recipe
         checks["SAC on Ant's reward, Tianshou's settings: return >= 2500"] = (check_tianshou["return"], 2500.0)
     rules = (("lex", ""), ("lex_health_optimum", ", health's optimum"),
-             ("lex_health_greedy", ", health's optimum on greedy episodes"))  # fmt: skip
+             ("lex_health_greedy", ", health's optimum on greedy episodes"),
+             ("lex_tianshou", ", Tianshou's settings"))  # fmt: skip
     for rule, label in rules:
-        fwd_first, health_first = means.get(GROUPS[f"{rule}_5FWD-HLT-CST"]), means.get(GROUPS[f"{rule}_HLT-5FWD-CST"])
+        fwd_first, health_first = (means.get(GROUPS.get(f"{rule}_{order}", "")) for order in ("5FWD-HLT-CST", "HLT-5FWD-CST"))
         if fwd_first and scalar:
             checks[f"FWD first{label}: FWD >= SAC's"] = (fwd_first["FWD"], scalar["FWD"])
             checks[f"FWD first{label}: CST at least 20% lower (>= 0.8 x SAC's)"] = (fwd_first["CST"], 0.8 * scalar["CST"])

@@ -32,6 +32,7 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
         _run(tmp_path, f"lex_5FWD-HLT-CST__s{seed}", 950, fwd=1150, cst=-700)
         _run(tmp_path, f"lex_HLT-5FWD-CST__s{seed}", 990 - seed, fwd=500, cst=-300)
     _run(tmp_path, "lex_health_optimum_HLT-5FWD-CST__s0", 1000, fwd=600, cst=-500)
+    _run(tmp_path, "lex_tianshou_HLT-5FWD-CST__s0", 985, fwd=400, cst=-400)
     _run(tmp_path, "check_ENV__s0", 1000)
     _run(tmp_path, "check_tianshou_ENV__s0", 1000, reward=2400)
     results = actor_critic_headline.study_headline.headline(
@@ -39,7 +40,11 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
     )
     # Ant's own reward has no FWD: no row in the table, the check in the bars
     groups = list(actor_critic_headline.GROUPS.values())
-    assert list(results["groups"]) == [*groups[:3], "LexSAC `[HLT,5FWD,CST]`, health's optimum"]
+    assert list(results["groups"]) == [
+        *groups[:3],
+        "LexSAC `[HLT,5FWD,CST]`, health's optimum",
+        "LexSAC `[HLT,5FWD,CST]`, Tianshou's settings",
+    ]
     assert results["improvement"]["LexSAC `[5FWD,HLT,CST]`"]["CST"][0] == 1.0
     met = {name: value[2] for name, value in actor_critic_headline.bars(results)["bars"].items()}
     assert met == {
@@ -52,9 +57,11 @@ def test_the_bars_of_a_small_study(tmp_path: Path) -> None:
         "health first: FWD >= half SAC's": False,  # 500 against 550
         "health first, health's optimum: length >= 980": True,  # the one run's 1000 (FWD first has none)
         "health first, health's optimum: FWD >= half SAC's": True,  # 600 against 550
+        "health first, Tianshou's settings: length >= 980": True,  # 985
+        "health first, Tianshou's settings: FWD >= half SAC's": False,  # 400 against 550
     }
     copied = actor_critic_headline.record_runs(tmp_path, tmp_path / "record")
-    assert len(copied) == 12 and not list((tmp_path / "record").rglob("*.pkl"))
+    assert len(copied) == 13 and not list((tmp_path / "record").rglob("*.pkl"))
     check = json.loads((tmp_path / "record" / "check_ENV__s0" / "run.json").read_text())
     assert check == {"grid": "runs/actor_critic/grid.yml"}  # the machine's folder not written
 
