@@ -100,7 +100,8 @@ groups:
         "[ENV]": {}
   # The same with Tianshou's MuJoCo settings for SAC (its examples/mujoco/mujoco_sac.py, the source of the published
   # 3561): learning rates of 1e-3 where RL Zoo's entry has SB3's 3e-4, and a fixed entropy coefficient of 0.2 where
-  # it tunes it from 1. It tells whether a missed check is the recipe's
+  # it tunes it from 1. It tells whether a missed check is the recipe's: its seed 0 scored 4735 (RL Zoo's entry: 1232;
+  # RESULTS.md, twenty-third session)
   check_tianshou:
     algo: sac
     hyperparams: {learning_rate: !!float 1e-3, ent_coef: 0.2}
@@ -108,7 +109,8 @@ groups:
       reward:
         "[ENV]": {}
   # LexSAC with check_tianshou's settings, health first, seed 0: does the recipe behind the published baseline also
-  # serve the lex bars (RESULTS.md, twenty-third session)?
+  # serve the lex bars? Its seed 0's best model (150k, picked on health first) walked FWD 321 in 796 steps, its final
+  # model FWD 2468 in 867 (RESULTS.md, twenty-third session)
   #   sb3-lex benchmark actor_critic --points '^lex_tianshou ' --seeds 0 --workers 1 --train-args "--eval-freq 50000"
   lex_tianshou:
     algo: lex_sac
