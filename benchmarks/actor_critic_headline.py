@@ -78,7 +78,7 @@ def bars(results: dict[str, Any]) -> dict[str, Any]:
              ("lex_health_greedy", ", health's optimum on greedy episodes"),
              ("lex_tianshou", ", Tianshou's settings"))  # fmt: skip
     for rule, label in rules:
-        fwd_first, health_first = (means.get(GROUPS.get(f"{rule}_{order}", "")) for order in ("5FWD-HLT-CST", "HLT-5FWD-CST"))
+        fwd_first, health_first = (means.get(GROUPS.get(f"{rule}_{order}")) for order in ("5FWD-HLT-CST", "HLT-5FWD-CST"))
         if fwd_first and scalar:
             checks[f"FWD first{label}: FWD >= SAC's"] = (fwd_first["FWD"], scalar["FWD"])
             checks[f"FWD first{label}: CST at least 20% lower (>= 0.8 x SAC's)"] = (fwd_first["CST"], 0.8 * scalar["CST"])
